@@ -345,6 +345,19 @@ class Quadrotor:
         """Battery terminal voltage, V, in ``state`` (sagging under the current it draws)."""
         return float(self._params.battery.terminal_voltage(state[SOC], self.battery_current_a(state)))
 
+    def specific_force_body(self, state: np.ndarray, wind_mps: np.ndarray) -> np.ndarray:
+        """What an ideal accelerometer at the CG reads (3,), m/s^2, body FLU: ``(T e_z + D_b) / m``.
+
+        ``wind_mps`` (3,) is the world wind at the vehicle; gravity is not sensed.
+        """
+        p = self._params
+        rot = rotation_matrix(state[QUATERNION])
+        air_body = rot.T @ (state[VELOCITY] - np.asarray(wind_mps, dtype=float))
+        speed = float(np.linalg.norm(air_body))
+        drag = -(np.asarray(p.drag_linear_nspm) + np.asarray(p.drag_quadratic_kgpm) * speed) * air_body
+        drag[2] += float(np.sum(state[MOTOR_THRUST]))
+        return drag / p.mass_kg
+
     def leg_tips_world(self, state: np.ndarray) -> np.ndarray:
         """World positions (4, 3), m, of the landing-gear tips in ``state``."""
         return state[POSITION] + self._legs @ rotation_matrix(state[QUATERNION]).T

@@ -1,0 +1,1 @@
+"""Onboard stack: estimation, control, supervision."""

@@ -323,6 +323,17 @@ class DeckPredictor:
         pad_std = np.sqrt((f.std**2) @ (jac**2).T)
         return DeckForecast(times, f.mean, f.std, cg, att, pad, pad_std, self.p_conf())
 
+    def mean_pad(self, times_s: np.ndarray) -> np.ndarray:
+        """Pad centre (m, 3) world ENU at ``times_s`` on the vessel's mean track: the trend alone, no waves.
+
+        What an approach aims at from afar; available from the first sample (before ``ready``).
+        """
+        if self._t0 is None:
+            raise NotReadyError("the deck predictor has no sample yet")
+        trend = self._trend(np.atleast_1d(np.asarray(times_s, float)))
+        rot = rotation_matrix(trend[:, 3], trend[:, 4], trend[:, 5])
+        return trend[:, :3] + np.einsum("nij,j->ni", rot, self.geometry.pad_offset_m)
+
 
 def _to_track(resid: np.ndarray, psi: float) -> np.ndarray:
     """World-frame position residual -> track frame (surge, sway), for mean heading ``psi``."""

@@ -1,0 +1,233 @@
+"""Landing guidance: from the flight phase and the pad's forecast to the controller's reference.
+
+The reference over the controller's horizon (times ``t + k dt``) is the forecast pad position
+plus an offset that each phase moves toward its own target at a limited speed:
+
+    p_ref(tau) = pad_xy(tau) + o_xy(tau),   z_ref(tau) = base_z(tau) + h(tau)
+
+* ``o_xy`` is the horizontal offset from the pad: the start offset shrinking along a straight
+  line at ``approach_speed_mps`` during ``approach``, zero afterwards (the planner issue
+  replaces this straight line with HPO-RRT*).
+* ``h`` is the height of the CG above ``base_z``: ``hold_height_m`` in ``track``,
+  ``final_height_m`` in ``descend``, below the deck by ``touchdown_overshoot_m`` (so contact
+  surely happens) in ``touchdown``, ``hover_height_m`` and ``wave_off_height_m`` in those phases.
+* ``base_z`` blends the pad's mean height (the trend: no waves) into its forecast height
+  while descending, so the UAV follows the heave only close to the deck; the blend weight
+  also moves at a limited rate.
+
+The velocity and acceleration references follow by differentiating along the horizon.
+A calm touchdown moment: the descent from the final height takes ``T_d``; the window is calm
+when, at ``t + T_d``, the predicted inclination, pad acceleration and forecast spread are all
+small and no moment within ``calm_lookahead_s`` after it is clearly calmer. With ``p_conf``
+below ``timing_p_conf`` the forecast is not trusted for timing and the measured deck attitude
+decides instead. In the last ``align_clearance_m`` the thrust axis is kept within
+``align_angle_rad`` of the predicted deck normal, so the UAV meets the deck square to it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from specfuse.control.supervisor import Phase
+from specfuse.errors import InputError
+
+
+@dataclass(frozen=True)
+class GuidanceConfig:
+    """Heights (CG above the pad surface, m), speeds (m/s) and calm-window thresholds."""
+
+    hold_height_m: float = 1.5
+    final_height_m: float = 0.65
+    hover_height_m: float = 2.0
+    wave_off_height_m: float = 3.5
+    approach_speed_mps: float = 2.0
+    approach_accel_mps2: float = 0.8
+    descent_speed_mps: float = 0.5
+    touchdown_speed_mps: float = 0.5
+    climb_speed_mps: float = 1.5
+    touchdown_overshoot_m: float = 0.10
+    blend_time_s: float = 1.5
+    deck_margin_m: float = 0.15
+    calm_inclination_rad: float = math.radians(8.0)
+    calm_accel_mps2: float = 1.5
+    calm_std_m: float = 0.30
+    calm_lookahead_s: float = 0.35
+    timing_p_conf: float = 0.9
+    align_clearance_m: float = 0.20
+    align_angle_rad: float = math.radians(5.0)
+    hold_tolerance_m: float = 0.3
+    final_tolerance_m: float = 0.04
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"guidance: {name}={value!r} is invalid; it must be finite and > 0")
+
+
+@dataclass(frozen=True)
+class PadOutlook:
+    """The pad over the horizon, in the UAV's frame (tag offset applied), at ``times_s`` (M,).
+
+    ``position_m``/``velocity_mps``/``accel_mps2`` (M, 3) world ENU; ``mean_position_m`` (M, 3)
+    the mean track; ``normal`` (M, 3) unit deck normal; ``inclination_rad`` (M,);
+    ``std_m`` (M, 3); ``heading_rad`` the vessel's heading now; ``p_conf`` the predictor's.
+    """
+
+    times_s: np.ndarray
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    accel_mps2: np.ndarray
+    mean_position_m: np.ndarray
+    normal: np.ndarray
+    inclination_rad: np.ndarray
+    std_m: np.ndarray
+    heading_rad: float
+    p_conf: float
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the controller tracks: ``state`` (N+1, 6) [p, v], ``accel_mps2`` (N, 3), ``z_min_m`` (N+1,),
+    ``yaw_rad``, and an optional thrust-axis limit ``(unit normal, angle rad)``."""
+
+    state: np.ndarray
+    accel_mps2: np.ndarray
+    z_min_m: np.ndarray
+    yaw_rad: float
+    thrust_axis_limit: tuple[np.ndarray, float] | None
+
+
+def _toward(value: np.ndarray, target: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Move ``value`` toward ``target`` by at most ``step`` (along the straight line, vectors last axis)."""
+    delta = np.asarray(target, float) - value
+    dist = np.linalg.norm(delta, axis=-1, keepdims=True)
+    frac = np.minimum(1.0, step[..., None] / np.maximum(dist, 1e-12))
+    return value + frac * delta
+
+
+class Guidance:
+    """Stateful reference generator: the offset, height and heave blend carry from cycle to cycle.
+
+    Parameters
+    ----------
+    config : heights, speeds, thresholds.
+    gear_height_m : height of the CG above the landing-gear tips when level, m.
+    """
+
+    def __init__(self, config: GuidanceConfig, gear_height_m: float) -> None:
+        self.config = config
+        self.gear_height_m = float(gear_height_m)
+        self._offset_xy: np.ndarray | None = None
+        self._height = 0.0
+        self._blend = 0.0
+        self._t_last: float | None = None
+
+    def start(self, uav_position_m: np.ndarray, pad: PadOutlook) -> None:
+        """Begin the approach from where the UAV is now."""
+        rel = np.asarray(uav_position_m, float) - pad.mean_position_m[0]
+        self._offset_xy = rel[:2].copy()
+        self._height = float(rel[2])
+        self._blend = 0.0
+        self._speed = 0.0
+        self._t_last = float(pad.times_s[0])
+
+    def _targets(self, phase: Phase) -> tuple[float, float, float]:
+        """(height target m, height speed m/s, blend target) for a phase."""
+        c = self.config
+        if phase is Phase.APPROACH:
+            return c.hold_height_m, c.approach_speed_mps, 0.0
+        if phase is Phase.TRACK:
+            return c.hold_height_m, c.climb_speed_mps, 0.0
+        if phase is Phase.DESCEND:
+            return c.final_height_m, c.descent_speed_mps, 1.0
+        if phase is Phase.TOUCHDOWN:
+            return self.gear_height_m - c.touchdown_overshoot_m, c.touchdown_speed_mps, 1.0
+        if phase is Phase.HOVER:
+            return c.hover_height_m, c.climb_speed_mps, 0.0
+        return c.wave_off_height_m, c.climb_speed_mps, 0.0  # wave-off; landed is never asked
+
+    def reference(self, phase: Phase, pad: PadOutlook, horizon: int) -> Reference:
+        """The reference at the first ``horizon + 1`` outlook times, advancing the internal state to ``times_s[0]``."""
+        if self._offset_xy is None:
+            raise ValueError("guidance: call start() before reference()")
+        c = self.config
+        t = pad.times_s[: horizon + 1]
+        dt_now = max(float(t[0]) - self._t_last, 0.0)
+        tau = t - t[0]
+        h_target, h_speed, b_target = self._targets(phase)
+        v_max = c.approach_speed_mps if phase is Phase.APPROACH else c.climb_speed_mps
+        # Advance the carried state to now, then extrapolate it along the horizon by the same rule;
+        # the horizontal offset's speed ramps up at approach_accel_mps2 from rest.
+        v0 = self._speed
+        self._speed = min(v_max, v0 + c.approach_accel_mps2 * dt_now)
+        self._offset_xy = _toward(self._offset_xy, np.zeros(2), np.array(0.5 * (v0 + self._speed) * dt_now))
+        self._height = float(_toward(np.array([self._height]), np.array([h_target]), np.array(h_speed * dt_now))[0])
+        self._blend += float(np.clip(b_target - self._blend, -dt_now / c.blend_time_s, dt_now / c.blend_time_s))
+        self._t_last = float(t[0])
+        ramp_end = max(v_max - self._speed, 0.0) / c.approach_accel_mps2
+        ramping = np.minimum(tau, ramp_end)
+        travel = self._speed * ramping + 0.5 * c.approach_accel_mps2 * ramping**2 + v_max * (tau - ramping)
+        offset = _toward(np.broadcast_to(self._offset_xy, (t.size, 2)), np.zeros(2), travel)
+        height = _toward(np.full((t.size, 1), self._height), np.array([h_target]), h_speed * tau)[:, 0]
+        ramp = tau / c.blend_time_s
+        if b_target >= self._blend:
+            blend = np.minimum(self._blend + ramp, b_target)
+        else:
+            blend = np.maximum(self._blend - ramp, b_target)
+        pos = pad.position_m[: t.size]
+        base_z = blend * pos[:, 2] + (1.0 - blend) * pad.mean_position_m[: t.size, 2]
+        ref_p = np.column_stack([pos[:, :2] + offset, base_z + height])
+        dt = float(t[1] - t[0])
+        ref_v = np.gradient(ref_p, dt, axis=0)
+        acc = pad.accel_mps2[: t.size].copy()
+        acc[:, 2] *= blend
+        z_min = pos[:, 2] + self.gear_height_m + c.deck_margin_m
+        if phase is Phase.TOUCHDOWN:
+            z_min = np.full(t.size, -np.inf)
+        limit = None
+        if phase is Phase.TOUCHDOWN and self._height - self.gear_height_m < c.align_clearance_m:
+            limit = (pad.normal[min(2, t.size - 1)], c.align_angle_rad)
+        return Reference(np.hstack([ref_p, ref_v]), acc[:-1], z_min, pad.heading_rad, limit)
+
+    @property
+    def height_m(self) -> float:
+        """The CG height above the pad the reference is at now, m."""
+        return self._height
+
+    def at_hold_point(self, uav_position_m: np.ndarray, pad: PadOutlook) -> bool:
+        """Within ``hold_tolerance_m`` of the point ``hold_height_m`` above the mean pad."""
+        goal = pad.mean_position_m[0] + np.array([0.0, 0.0, self.config.hold_height_m])
+        return bool(np.linalg.norm(np.asarray(uav_position_m) - goal) <= self.config.hold_tolerance_m)
+
+    def at_final_height(self, uav_position_m: np.ndarray, pad: PadOutlook) -> bool:
+        """The reference has reached the final height and the UAV is within ``final_tolerance_m`` of it."""
+        c = self.config
+        there = abs(self._height - c.final_height_m) < 1e-6
+        actual = float(uav_position_m[2] - pad.position_m[0, 2])
+        return there and self._blend >= 1.0 - 1e-9 and abs(actual - c.final_height_m) <= c.final_tolerance_m
+
+    def descent_time_s(self) -> float:
+        """Time the committed descent takes from the final height to contact, s."""
+        c = self.config
+        return (c.final_height_m - self.gear_height_m) / c.touchdown_speed_mps
+
+    def calm_window(self, pad: PadOutlook, measured_inclination_rad: float) -> bool:
+        """Whether starting the committed descent now meets the deck at a calm moment (module docstring)."""
+        c = self.config
+        if pad.p_conf < c.timing_p_conf:
+            return measured_inclination_rad <= c.calm_inclination_rad
+        tau = pad.times_s - pad.times_s[0]
+        t_arrive = self.descent_time_s()
+        window = (tau >= t_arrive - 1e-9) & (tau <= t_arrive + c.calm_lookahead_s + 1e-9)
+        if not window.any():
+            return False
+        score = (
+            (pad.inclination_rad / c.calm_inclination_rad) ** 2
+            + (np.linalg.norm(pad.accel_mps2, axis=1) / c.calm_accel_mps2) ** 2
+            + (np.linalg.norm(pad.std_m, axis=1) / c.calm_std_m) ** 2
+        )
+        first = int(np.argmax(window))
+        return bool(score[first] <= 1.0 and score[first] <= score[window].min() + 0.1)

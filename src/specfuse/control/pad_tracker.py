@@ -1,0 +1,141 @@
+"""Fuse the downward camera's tag fixes with the deck predictor's pad forecast.
+
+The deck predictor knows where the pad is from the deck's own IMU/GNSS (in the deck GNSS's
+world frame) and forecasts it well at seconds; the UAV knows where it is from its own GNSS.
+Only their difference matters for a landing, and a tag fix measures it directly:
+pad = UAV + R (camera offset + tag in camera), to a few millimetres near the deck.
+
+The tracker estimates the forecast's error ``e = tag-derived pad - predicted pad`` and its
+rate with a two-state Kalman filter per axis (``e`` integrates ``de``, ``de`` a random walk
+of intensity ``rate_noise``). The stack adds ``e + de T (1 - exp(-tau / T))`` to the forecast
+``tau`` ahead: the position error now, and a drift that stops growing after ``T``, because the
+predictor's short-horizon errors are wave-frequency errors that do not persist. Fixes are
+delayed (camera latency): each is compared with the predicted pad and the UAV estimate at its
+capture time, from short histories; the filter is propagated to the capture time and the
+correction then extrapolated to now.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from specfuse.control.estimator import UavEstimate
+from specfuse.errors import InputError
+from specfuse.vehicle.quadrotor import rotation_matrix
+from specfuse.vehicle.sensors import TagSample
+
+
+class PadTracker:
+    """Kalman estimate of the forecast's pad error from tag fixes (world ENU, m and m/s).
+
+    Parameters
+    ----------
+    camera_offset_body_m : camera optical centre, body FLU from the CG, m.
+    rate_noise : random-walk intensity of the error rate, m/s^2 / sqrt(Hz).
+    fix_noise_m : standard deviation of one fix, m (tag noise plus the UAV estimate's).
+    drift_time_s : ``T``, how long a rate error keeps growing into the forecast, s.
+    gate_m : a fix whose innovation exceeds this (after the first few) is rejected, m.
+    history_s : how long predicted pad positions are kept for delayed fixes, s.
+    """
+
+    def __init__(
+        self,
+        camera_offset_body_m: np.ndarray,
+        rate_noise: float = 0.6,
+        fix_noise_m: float = 0.01,
+        drift_time_s: float = 0.5,
+        gate_m: float = 0.5,
+        history_s: float = 1.0,
+    ) -> None:
+        values = (("rate_noise", rate_noise), ("fix_noise_m", fix_noise_m), ("drift_time_s", drift_time_s),
+                  ("gate_m", gate_m), ("history_s", history_s))  # fmt: skip
+        for name, value in values:
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"pad tracker: {name}={value!r} is invalid; it must be finite and > 0")
+        self._camera = np.asarray(camera_offset_body_m, float).reshape(3)
+        self._q, self._r, self._drift = rate_noise**2, fix_noise_m**2, drift_time_s
+        self._gate = gate_m
+        self._history: deque[tuple[float, np.ndarray]] = deque()
+        self._history_s = history_s
+        self._x = np.zeros((3, 2))  # per axis: error, error rate
+        self._p = np.array([1.0, 0.0, 0.0, 0.25])  # shared covariance (all axes alike): p00, p01, p10, p11
+        self.last_fix_s = -math.inf
+        self.last_relative_m: np.ndarray | None = None
+        self.fixes = 0
+        self.rejected = 0
+
+    def record(self, t_s: float, predicted_pad_m: np.ndarray) -> None:
+        """This cycle's predicted pad position (without the correction), kept for delayed fixes."""
+        self._history.append((t_s, np.asarray(predicted_pad_m, float)))
+        while self._history and self._history[0][0] < t_s - self._history_s:
+            self._history.popleft()
+
+    def _predicted_at(self, t_s: float) -> np.ndarray | None:
+        best = None
+        for t, pad in self._history:
+            if t <= t_s + 1e-9:
+                best = pad
+            else:
+                break
+        return best if best is not None else (self._history[0][1] if self._history else None)
+
+    def _propagate(self, dt: float) -> None:
+        self._x[:, 0] += dt * self._x[:, 1]
+        p00, p01, _, p11 = self._p
+        q = self._q
+        p00 = p00 + 2.0 * dt * p01 + dt * dt * p11 + q * dt**3 / 3.0
+        p01 = p01 + dt * p11 + q * dt * dt / 2.0
+        p11 = p11 + q * dt
+        self._p = np.array([p00, p01, p01, p11])
+
+    def update(self, tag: TagSample, uav: UavEstimate) -> bool:
+        """Apply one fix, with the UAV estimate at its capture time; False if it was rejected."""
+        predicted = self._predicted_at(tag.t_measured_s)
+        if predicted is None:
+            return False
+        relative = rotation_matrix(uav.quaternion) @ (self._camera + tag.tag_in_camera_m)
+        error = uav.position_m + relative - predicted
+        if self.fixes == 0:
+            self._x[:, 0], self._x[:, 1] = error, 0.0
+            self._p = np.array([self._r, 0.0, 0.0, 0.25])
+        else:
+            dt = min(max(tag.t_measured_s - self.last_fix_s, 0.0), 2.0)
+            self._propagate(dt)
+            innovation = error - self._x[:, 0]
+            if self.fixes >= 3 and float(np.linalg.norm(innovation)) > self._gate:
+                self.rejected += 1
+                return False
+            p00, p01, _, p11 = self._p
+            s = p00 + self._r
+            k0, k1 = p00 / s, p01 / s
+            self._x[:, 0] += k0 * innovation
+            self._x[:, 1] += k1 * innovation
+            self._p = np.array([(1 - k0) * p00, (1 - k0) * p01, (1 - k0) * p01, p11 - k1 * p01])
+        self.fixes += 1
+        self.last_fix_s = tag.t_measured_s
+        self.last_relative_m = relative
+        return True
+
+    def correction(self, now_s: float, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position (m, 3) and velocity (m/s, 3) corrections to add to the forecast ``tau_s`` (s) after ``now_s``.
+
+        Zero before the first fix. The error rate fades out over ``drift_time_s`` after the
+        last fix as well, so a lost tag does not extrapolate a stale rate for ever.
+        """
+        if self.fixes == 0:
+            z = np.zeros((np.size(tau_s), 3))
+            return z, z
+        T = self._drift
+        since = max(now_s - self.last_fix_s, 0.0)
+        lead = np.asarray(tau_s, float)[:, None] + since  # time from the last fix
+        e, de = self._x[:, 0], self._x[:, 1]
+        pos = e + de * T * (1.0 - np.exp(-lead / T))
+        vel = de * np.exp(-lead / T)
+        return pos, vel
+
+    def age_s(self, now_s: float) -> float:
+        """Time since the last accepted fix was captured, s (inf before the first)."""
+        return now_s - self.last_fix_s

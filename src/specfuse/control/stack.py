@@ -1,0 +1,223 @@
+"""The onboard stack: sensor outputs in, motor commands out, one 50 Hz cycle at a time.
+
+Each cycle runs, in order and timed separately:
+
+``predict``  feed the deck samples that arrived over the radio link to the
+             :class:`~specfuse.predict.deck.DeckPredictor`; forecast the pad over the controller's
+             horizon (plus the 1 s point the prediction error is scored at); add the tag offset;
+``estimate`` propagate the UAV estimator with this cycle's IMU sample, apply delayed GNSS fixes,
+             then the tag fixes (each against the estimate at its capture time);
+``plan``     the supervisor picks the phase from the stack's own estimates, the guidance turns
+             it into a reference;
+``mpc``      the receding-horizon QP (OSQP, warm-started) gives the acceleration to fly;
+``control``  the geometric attitude controller turns it into four motor thrusts.
+
+The stack never sees the truth: only :class:`~specfuse.vehicle.sensors.SensorFrame`, the deck
+stream and the battery voltage the autopilot measures. It is the same code for every
+predictor method (a stack is a composition, not a fork).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from specfuse.control.attitude import AttitudeGains, GeometricController
+from specfuse.control.estimator import EstimatorConfig, UavEstimator
+from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook
+from specfuse.control.mpc import MpcConfig, TrackingMpc
+from specfuse.control.pad_tracker import PadTracker
+from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
+from specfuse.predict.base import NotReadyError
+from specfuse.predict.deck import DeckGeometry, DeckPredictor
+from specfuse.predict.methods import method_factory
+from specfuse.scenario import DeckImuSpec
+from specfuse.vehicle.quadrotor import Quadrotor
+from specfuse.vehicle.sensors import SensorFrame
+from specfuse.world.vessel import rotation_matrix as euler_rotation
+
+PREDICTION_SCORE_HORIZON_S = 1.0
+"""Horizon at which each cycle's pad forecast is scored (``prediction_error_cm``), s."""
+
+MODULES = ("predict", "estimate", "plan", "mpc", "control", "cycle")
+"""The timed parts of a cycle, in order; ``cycle`` is their sum."""
+
+
+@dataclass(frozen=True)
+class StackConfig:
+    """Everything the onboard stack is tuned by."""
+
+    method: str = "specfuse"
+    dt_s: float = 0.02
+    actuation_delay_s: float = 0.08
+    mpc: MpcConfig = field(
+        default_factory=lambda: MpcConfig(
+            q_position=(1000.0, 1000.0, 400.0),
+            r_increment=(0.5, 0.5, 0.5),
+            accel_min_mps2=(-4.0, -4.0, -3.0),
+            accel_max_mps2=(4.0, 4.0, 4.0),
+            solve_period_s=0.02,
+        )
+    )
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    attitude: AttitudeGains = field(default_factory=AttitudeGains)
+
+
+@dataclass(frozen=True)
+class CycleOutput:
+    """One cycle's result: the motor commands and what the trial logs."""
+
+    motor_thrusts_n: np.ndarray
+    phase: Phase
+    reference_m: np.ndarray
+    pad_forecast_1s_m: np.ndarray | None
+    p_conf: float
+    saturated: bool
+    timings_ms: dict[str, float]
+
+
+class OnboardStack:
+    """Predictor, estimator, tag fusion, supervisor, guidance, MPC and attitude control.
+
+    Parameters
+    ----------
+    config : the stack's tuning.
+    quad : the vehicle model the controllers use (mass, inertia, mixer).
+    deck_imu : the deck sensor's specification (sets the predictor's clock and noise).
+    geometry : pad and deck-sensor lever arms on the vessel.
+    camera_offset_body_m : the downward camera's position, body FLU from the CG, m.
+    """
+
+    def __init__(
+        self,
+        config: StackConfig,
+        quad: Quadrotor,
+        deck_imu: DeckImuSpec,
+        geometry: DeckGeometry,
+        camera_offset_body_m: np.ndarray,
+    ) -> None:
+        self.config = config
+        self.predictor = DeckPredictor(method_factory(config.method, deck_imu), geometry, rate_hz=deck_imu.rate_hz)
+        self.estimator = UavEstimator(config.estimator, config.dt_s)
+        self.tracker = PadTracker(camera_offset_body_m)
+        self.supervisor = Supervisor(config.supervisor)
+        gear = -float(np.min(np.asarray(quad.params.leg_tips_body_m)[:, 2]))
+        self.guidance = Guidance(config.guidance, gear)
+        self.mpc = TrackingMpc(config.mpc)
+        self.controller = GeometricController(quad, config.attitude)
+        n = config.mpc.horizon
+        self._grid = np.arange(n + 2) * config.mpc.dt_s
+        self._score_index = n + 2
+        self._accel_prev = np.zeros(3)
+        self._collective = quad.hover_thrust_n * 4.0
+        self._saturated = False
+        self._started = False
+
+    # -- inputs ---------------------------------------------------------------------------
+    def feed_deck(self, t_s: float, sample: np.ndarray) -> None:
+        """One deck IMU/GNSS sample as it arrives over the link (also used before take-off)."""
+        self.predictor.update(t_s, sample)
+
+    def start(self, t_s: float, position_m: np.ndarray, velocity_mps: np.ndarray, quaternion: np.ndarray) -> None:
+        """Initialise the estimator (from the autopilot's first fix) and begin the approach."""
+        self.estimator.initialise(t_s, position_m, velocity_mps, quaternion)
+        self.guidance.start(position_m, self._outlook(t_s))
+        self._started = True
+
+    # -- the cycle ------------------------------------------------------------------------
+    def cycle(self, t_s: float, frame: SensorFrame, deck_samples: list[tuple[float, np.ndarray]],
+              battery_v: float) -> CycleOutput:  # fmt: skip
+        """Run one control cycle at time ``t_s`` on this cycle's sensor outputs."""
+        if not self._started:
+            raise ValueError("stack: call start() before cycle()")
+        clock = time.perf_counter
+        t0 = clock()
+        for t_deck, sample in deck_samples:
+            self.predictor.update(t_deck, sample)
+        pad = self._outlook(t_s)
+        t1 = clock()
+        self.estimator.predict(frame.imu, self._collective)
+        for fix in frame.gnss:
+            self.estimator.update_gnss(fix)
+        self.tracker.record(t_s, self._raw_pad_now)
+        for tag in frame.tags:
+            self.tracker.update(tag, self.estimator.estimate_at(tag.t_measured_s))
+        est = self.estimator.estimate
+        t2 = clock()
+        pad = self._corrected(t_s, pad)
+        d, a = self.config.actuation_delay_s, self._accel_prev
+        state = np.concatenate([est.position_m + est.velocity_mps * d + 0.5 * a * d * d, est.velocity_mps + a * d])
+        phase = self._supervise(t_s, pad, state[:3], battery_v)
+        ref = self.guidance.reference(phase, pad, self.config.mpc.horizon)
+        t3 = clock()
+        sol = self.mpc.solve(state, self._accel_prev, ref.state, ref.accel_mps2, ref.z_min_m)
+        t4 = clock()
+        cmd = self.controller.command(
+            sol.accel_mps2, ref.yaw_rad, est.quaternion, est.body_rate_radps, est.external_accel_mps2, ref.thrust_axis_limit
+        )
+        t5 = clock()
+        self._accel_prev = sol.accel_mps2
+        self._collective = float(np.sum(cmd.motor_thrusts_n))
+        self._saturated = cmd.saturated
+        ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5))]
+        timings = dict(zip(MODULES, [*ms, sum(ms)]))
+        return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], self._pad_1s, pad.p_conf, cmd.saturated, timings)
+
+    # -- helpers --------------------------------------------------------------------------
+    def _outlook(self, t_s: float) -> PadOutlook:
+        """The pad over the horizon from the predictor (no tag offset yet); the mean track if not ready."""
+        ahead = t_s + self.config.actuation_delay_s + self._grid
+        times = np.concatenate([[t_s], ahead, [t_s + PREDICTION_SCORE_HORIZON_S]])
+        mean = self.predictor.mean_pad(times)
+        try:
+            f = self.predictor.forecast(times)
+        except NotReadyError:
+            self._raw_pad_now, self._pad_1s = mean[0], None
+            m = mean[1:-1]
+            zeros, normal = np.zeros_like(m), np.tile([0.0, 0.0, 1.0], (ahead.size, 1))
+            return PadOutlook(ahead, m, zeros, zeros, m, normal, np.zeros(ahead.size),
+                              np.full((ahead.size, 3), np.inf), 0.0, 0.0)  # fmt: skip
+        self._raw_pad_now, self._pad_1s = f.pad_mean[0], f.pad_mean[-1]
+        pos = f.pad_mean[1:-1]
+        dt = self.config.mpc.dt_s
+        vel = np.gradient(pos, dt, axis=0)
+        acc = np.gradient(vel, dt, axis=0)
+        att = f.attitude_mean[1:-1]
+        normal = euler_rotation(att[:, 0], att[:, 1], att[:, 2])[:, :, 2]
+        incl = np.arccos(np.clip(normal[:, 2], -1.0, 1.0))
+        p_conf = self.predictor.p_conf(t_s)
+        return PadOutlook(ahead, pos, vel, acc, mean[1:-1], normal, incl, f.pad_std[1:-1], float(att[0, 2]), p_conf)
+
+    def _corrected(self, t_s: float, pad: PadOutlook) -> PadOutlook:
+        """The outlook with the tag tracker's correction added (the pad in the UAV's own frame)."""
+        dp, dv = self.tracker.correction(t_s, pad.times_s - t_s)
+        return PadOutlook(pad.times_s, pad.position_m + dp, pad.velocity_mps + dv, pad.accel_mps2,
+                          pad.mean_position_m + dp[0], pad.normal, pad.inclination_rad, pad.std_m,
+                          pad.heading_rad, pad.p_conf)  # fmt: skip
+
+    def _supervise(self, t_s: float, pad: PadOutlook, position_m: np.ndarray, battery_v: float) -> Phase:
+        g = self.guidance
+        tau = pad.times_s - pad.times_s[0]
+        ahead = tau <= g.descent_time_s() + g.config.calm_lookahead_s
+        horizontal_error = float(np.linalg.norm(position_m[:2] - pad.position_m[0, :2]))
+        clearance = float(position_m[2] - pad.position_m[0, 2]) - g.gear_height_m
+        inputs = SupervisorInputs(
+            t_s=t_s,
+            p_conf=pad.p_conf,
+            battery_v=battery_v,
+            inclination_now_rad=float(pad.inclination_rad[0]),
+            inclination_ahead_rad=float(pad.inclination_rad[ahead].max()),
+            tag_age_s=self.tracker.age_s(t_s),
+            saturated=self._saturated,
+            horizontal_error_m=horizontal_error,
+            at_hold_point=g.at_hold_point(position_m, pad),
+            at_final_height=g.at_final_height(position_m, pad),
+            calm_window=g.calm_window(pad, float(pad.inclination_rad[0])),
+            clearance_m=clearance,
+        )
+        return self.supervisor.step(inputs)

@@ -1,0 +1,222 @@
+"""The fail-safe supervisor: a state machine of named flight phases, each change logged with its reason.
+
+Phases
+    ``approach``  fly from the start to the hold point above the pad;
+    ``track``     hold above the pad, matching its horizontal motion, until everything is ready;
+    ``descend``   lower to the final height above the moving pad, following its heave;
+    ``touchdown`` the committed final descent, timed for a calm deck;
+    ``hover``     emergency hold at a safe height (confidence or battery);
+    ``wave_off``  climb away and wait, then retry (deck inclination, tag lost, thrust saturated);
+    ``landed``    terminal, set when the landing gear meets the deck.
+
+Rules, checked every cycle in this order (the first that fires wins):
+
+1. ``landed`` is terminal. Below :attr:`SupervisorConfig.commit_clearance_m` in ``touchdown``
+   nothing aborts: the legs are about to touch and climbing away would be worse.
+2. Battery under ``battery_min_v`` (21.0 V) -> ``hover``, latched for the rest of the flight
+   (the voltage recovers when the load drops, the charge does not).
+3. ``p_conf`` under ``p_conf_min`` (0.80) -> ``hover``; back to ``track`` after ``recover_s`` of
+   confidence above the threshold.
+4. In ``track``, ``descend`` and ``touchdown``: deck inclination (measured now, or the largest
+   predicted before the touchdown could happen) over ``inclination_max_rad`` (35 deg), the tag
+   unseen for ``tag_lost_s``, or thrust saturated for ``saturation_s`` -> ``wave_off``.
+5. ``wave_off`` lasts at least ``wave_off_hold_s`` and until its cause has cleared for
+   ``recover_s``; then ``track`` again, up to ``max_wave_offs`` times, after which ``hover`` for good.
+6. Progress: ``approach`` -> ``track`` at the hold point; ``track`` -> ``descend`` when the tag
+   is fresh, confidence is high and the horizontal tracking error has stayed small for
+   ``settle_s``; ``descend`` -> ``touchdown`` at the final height with a small error and the
+   guidance reporting a calm window; ``touchdown`` -> ``descend`` (hold off) if the error grows
+   above ``abort_error_m`` while still above the commit clearance.
+
+The supervisor only decides; the guidance turns the phase into a reference. It is pure logic
+on :class:`SupervisorInputs`, so every rule is tested on its own.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+from specfuse.errors import InputError
+
+
+class Phase(str, Enum):
+    """Named flight phases (string values appear in logs and JSON)."""
+
+    APPROACH = "approach"
+    TRACK = "track"
+    DESCEND = "descend"
+    TOUCHDOWN = "touchdown"
+    HOVER = "hover"
+    WAVE_OFF = "wave_off"
+    LANDED = "landed"
+
+
+_LANDING_PHASES = (Phase.TRACK, Phase.DESCEND, Phase.TOUCHDOWN)
+_CLOSE_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Thresholds of the fail-safe rules (SI; angles in rad)."""
+
+    battery_min_v: float = 21.0
+    p_conf_min: float = 0.80
+    inclination_max_rad: float = math.radians(35.0)
+    tag_lost_s: float = 1.0
+    saturation_s: float = 0.5
+    recover_s: float = 2.0
+    wave_off_hold_s: float = 3.0
+    max_wave_offs: int = 3
+    settle_s: float = 1.0
+    track_error_m: float = 0.08
+    final_error_m: float = 0.035
+    final_settle_s: float = 0.3
+    abort_error_m: float = 0.04
+    commit_clearance_m: float = 0.06
+    tag_fresh_s: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"supervisor: {name}={value!r} is invalid; it must be finite and > 0")
+        if self.p_conf_min >= 1.0:
+            raise InputError(f"supervisor: p_conf_min={self.p_conf_min!r} is invalid; it must be < 1")
+
+
+@dataclass(frozen=True)
+class SupervisorInputs:
+    """What the supervisor looks at each cycle, all from the onboard stack's own estimates."""
+
+    t_s: float
+    p_conf: float
+    battery_v: float
+    inclination_now_rad: float
+    inclination_ahead_rad: float
+    tag_age_s: float
+    saturated: bool
+    horizontal_error_m: float
+    at_hold_point: bool
+    at_final_height: bool
+    calm_window: bool
+    clearance_m: float
+
+
+@dataclass(frozen=True)
+class PhaseChange:
+    """One logged transition."""
+
+    t_s: float
+    from_phase: Phase
+    to_phase: Phase
+    reason: str
+
+    def to_dict(self) -> dict:
+        return {"t_s": round(self.t_s, 3), "from": self.from_phase.value, "to": self.to_phase.value, "reason": self.reason}
+
+
+@dataclass
+class Supervisor:
+    """The state machine; call :meth:`step` once per control cycle."""
+
+    config: SupervisorConfig = field(default_factory=SupervisorConfig)
+    phase: Phase = Phase.APPROACH
+    events: list[PhaseChange] = field(default_factory=list)
+    wave_offs: int = 0
+    _since: float = 0.0
+    _good_since: float | None = None
+    _saturated_since: float | None = None
+    _battery_failed: bool = False
+    _wave_off_cause: str = ""
+    _gave_up: bool = False
+
+    def _go(self, t: float, phase: Phase, reason: str) -> None:
+        self.events.append(PhaseChange(t, self.phase, phase, reason))
+        self.phase = phase
+        self._since = t
+        self._good_since = None
+
+    def _held(self, t: float, ok: bool, duration_s: float) -> bool:
+        """True once ``ok`` has held continuously for ``duration_s`` (restarted when it fails)."""
+        if not ok:
+            self._good_since = None
+            return False
+        if self._good_since is None:
+            self._good_since = t
+        return t - self._good_since >= duration_s
+
+    def land(self, t_s: float, reason: str) -> None:
+        """The landing gear met the deck (the plant tells; nothing else leaves a terminal state)."""
+        self._go(t_s, Phase.LANDED, reason)
+
+    def step(self, x: SupervisorInputs) -> Phase:
+        """Apply the rules (module docstring) to this cycle's inputs; return the phase to fly."""
+        c, t = self.config, x.t_s
+        if self.phase is Phase.LANDED:
+            return self.phase
+        if self.phase is Phase.TOUCHDOWN and x.clearance_m < c.commit_clearance_m:
+            return self.phase
+        if x.saturated:
+            self._saturated_since = t if self._saturated_since is None else self._saturated_since
+        else:
+            self._saturated_since = None
+        saturated = self._saturated_since is not None and t - self._saturated_since >= c.saturation_s
+
+        if self._battery_failed or x.battery_v < c.battery_min_v:
+            if not self._battery_failed:
+                self._battery_failed = True
+                self._go(t, Phase.HOVER, f"battery {x.battery_v:.2f} V < {c.battery_min_v:.2f} V")
+            return self.phase
+        if x.p_conf < c.p_conf_min and self.phase is not Phase.HOVER:
+            self._go(t, Phase.HOVER, f"p_conf {x.p_conf:.2f} < {c.p_conf_min:.2f}")
+            return self.phase
+
+        cause = self._wave_off_reason(x, saturated)
+        if self.phase in _LANDING_PHASES and cause:
+            self.wave_offs += 1
+            self._wave_off_cause = cause
+            self._go(t, Phase.WAVE_OFF, cause)
+            return self.phase
+
+        if self.phase is Phase.HOVER:
+            if self._gave_up:
+                return self.phase
+            if self._held(t, x.p_conf >= c.p_conf_min, c.recover_s):
+                self._go(t, Phase.TRACK, f"p_conf {x.p_conf:.2f} >= {c.p_conf_min:.2f} for {c.recover_s:g} s")
+        elif self.phase is Phase.WAVE_OFF:
+            clear = not self._wave_off_reason(x, saturated, ignore_tag=True) and x.p_conf >= c.p_conf_min
+            if self._held(t, clear, c.recover_s) and t - self._since >= c.wave_off_hold_s:
+                if self.wave_offs >= c.max_wave_offs:
+                    self._gave_up = True
+                    self._go(t, Phase.HOVER, f"{self.wave_offs} wave-offs: holding (last: {self._wave_off_cause})")
+                else:
+                    self._go(t, Phase.TRACK, f"retry {self.wave_offs}: {self._wave_off_cause} cleared")
+        elif self.phase is Phase.APPROACH:
+            if x.at_hold_point:
+                self._go(t, Phase.TRACK, "at the hold point above the pad")
+        elif self.phase is Phase.TRACK:
+            ready = x.tag_age_s <= c.tag_fresh_s and x.horizontal_error_m <= c.track_error_m
+            if self._held(t, ready, c.settle_s):
+                self._go(t, Phase.DESCEND, f"tracking within {c.track_error_m * 100:.0f} cm for {c.settle_s:g} s")
+        elif self.phase is Phase.DESCEND:
+            ready = x.at_final_height and x.horizontal_error_m <= c.final_error_m and x.tag_age_s <= c.tag_fresh_s
+            if self._held(t, ready, c.final_settle_s) and x.calm_window:
+                self._go(t, Phase.TOUCHDOWN, "calm deck ahead, error within "
+                         f"{c.final_error_m * 100:.1f} cm")  # fmt: skip
+        elif self.phase is Phase.TOUCHDOWN:
+            if x.horizontal_error_m > c.abort_error_m:
+                self._go(t, Phase.DESCEND, f"hold off: error {x.horizontal_error_m * 100:.1f} cm > "
+                         f"{c.abort_error_m * 100:.1f} cm")  # fmt: skip
+        return self.phase
+
+    def _wave_off_reason(self, x: SupervisorInputs, saturated: bool, ignore_tag: bool = False) -> str:
+        c = self.config
+        incl = max(x.inclination_now_rad, x.inclination_ahead_rad)
+        if incl > c.inclination_max_rad:
+            return f"deck inclination {math.degrees(incl):.1f} deg > {math.degrees(c.inclination_max_rad):.0f} deg"
+        if saturated:
+            return f"thrust saturated for {c.saturation_s:g} s"
+        if not ignore_tag and self.phase in _CLOSE_PHASES and x.tag_age_s > c.tag_lost_s:
+            return f"tag lost for {x.tag_age_s:.1f} s"
+        return ""

@@ -1,0 +1,132 @@
+"""The fail-safe supervisor's rules, one at a time, on hand-made inputs."""
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
+from specfuse.errors import InputError
+
+NOMINAL = SupervisorInputs(
+    t_s=0.0,
+    p_conf=0.95,
+    battery_v=24.0,
+    inclination_now_rad=math.radians(4.0),
+    inclination_ahead_rad=math.radians(5.0),
+    tag_age_s=0.05,
+    saturated=False,
+    horizontal_error_m=0.01,
+    at_hold_point=False,
+    at_final_height=False,
+    calm_window=False,
+    clearance_m=1.0,
+)
+
+
+def run(sup: Supervisor, t0: float, t1: float, **changes) -> Phase:
+    """Step at 50 Hz over [t0, t1) with the nominal inputs changed as given."""
+    n = int(round((t1 - t0) / 0.02))
+    for i in range(n):
+        sup.step(replace(NOMINAL, t_s=t0 + 0.02 * i, **changes))
+    return sup.phase
+
+
+def at_touchdown(sup: Supervisor) -> float:
+    """Drive the nominal sequence to the touchdown phase; return the time reached."""
+    assert run(sup, 0.0, 0.1, at_hold_point=True) is Phase.TRACK
+    assert run(sup, 0.1, 1.3) is Phase.DESCEND
+    assert run(sup, 1.3, 2.0, at_final_height=True, calm_window=True, clearance_m=0.33) is Phase.TOUCHDOWN
+    return 2.0
+
+
+def test_nominal_sequence_logs_every_change_with_a_reason():
+    sup = Supervisor()
+    at_touchdown(sup)
+    phases = [e.to_phase for e in sup.events]
+    assert phases == [Phase.TRACK, Phase.DESCEND, Phase.TOUCHDOWN]
+    assert all(e.reason for e in sup.events)
+    sup.land(2.1, "gear on deck")
+    assert run(sup, 2.1, 2.5, p_conf=0.1, battery_v=18.0) is Phase.LANDED
+
+
+def test_track_waits_until_tracking_has_settled():
+    sup = Supervisor()
+    run(sup, 0.0, 0.1, at_hold_point=True)
+    assert run(sup, 0.1, 3.0, horizontal_error_m=0.2) is Phase.TRACK
+    assert run(sup, 3.0, 3.5) is Phase.TRACK  # 0.5 s of small error is not enough
+    assert run(sup, 3.5, 4.2) is Phase.DESCEND
+
+
+def test_descend_waits_for_a_calm_window():
+    sup = Supervisor()
+    run(sup, 0.0, 0.1, at_hold_point=True)
+    run(sup, 0.1, 1.3)
+    assert run(sup, 1.3, 5.0, at_final_height=True, calm_window=False) is Phase.DESCEND
+    assert run(sup, 5.0, 5.1, at_final_height=True, calm_window=True) is Phase.TOUCHDOWN
+
+
+def test_low_confidence_hovers_and_recovers():
+    sup = Supervisor()
+    run(sup, 0.0, 0.1, at_hold_point=True)
+    assert run(sup, 0.1, 0.2, p_conf=0.79) is Phase.HOVER
+    assert "p_conf" in sup.events[-1].reason
+    assert run(sup, 0.2, 2.0) is Phase.HOVER  # needs 2 s of good confidence
+    assert run(sup, 2.0, 2.5) is Phase.TRACK
+
+
+def test_low_battery_hovers_for_good():
+    sup = Supervisor()
+    t = at_touchdown(sup)
+    assert run(sup, t, t + 0.1, battery_v=20.9, clearance_m=0.3) is Phase.HOVER
+    assert "battery" in sup.events[-1].reason
+    assert run(sup, t + 0.1, t + 10.0, battery_v=23.0) is Phase.HOVER
+
+
+@pytest.mark.parametrize(
+    "changes, word",
+    [
+        ({"inclination_now_rad": math.radians(36.0)}, "inclination"),
+        ({"inclination_ahead_rad": math.radians(40.0)}, "inclination"),
+        ({"tag_age_s": 1.5}, "tag lost"),
+        ({"saturated": True}, "saturated"),
+    ],
+)
+def test_wave_off_triggers_in_the_close_phases(changes, word):
+    sup = Supervisor()
+    t = at_touchdown(sup)
+    assert run(sup, t, t + 0.6, clearance_m=0.3, **changes) is Phase.WAVE_OFF
+    assert word in sup.events[-1].reason
+
+
+def test_wave_off_retries_after_the_cause_clears_then_gives_up():
+    config = SupervisorConfig(max_wave_offs=2)
+    sup = Supervisor(config)
+    t = at_touchdown(sup)
+    steep = math.radians(40.0)
+    run(sup, t, t + 0.1, inclination_now_rad=steep, clearance_m=0.3)
+    assert sup.phase is Phase.WAVE_OFF
+    assert run(sup, t + 0.1, t + 6.0, inclination_now_rad=steep) is Phase.WAVE_OFF  # cause persists
+    assert run(sup, t + 6.0, t + 8.2) is Phase.TRACK
+    assert "retry 1" in sup.events[-1].reason
+    run(sup, t + 8.2, t + 8.3, inclination_now_rad=steep)
+    assert sup.phase is Phase.WAVE_OFF and sup.wave_offs == 2
+    assert run(sup, t + 8.3, t + 12.0) is Phase.HOVER
+    assert "wave-offs" in sup.events[-1].reason
+    assert run(sup, t + 12.0, t + 20.0) is Phase.HOVER  # it has given up: no more retries
+
+
+def test_touchdown_holds_off_when_error_grows_but_not_once_committed():
+    sup = Supervisor()
+    t = at_touchdown(sup)
+    assert run(sup, t, t + 0.1, horizontal_error_m=0.06, clearance_m=0.2) is Phase.DESCEND
+    assert "hold off" in sup.events[-1].reason
+    sup2 = Supervisor()
+    t = at_touchdown(sup2)
+    # Legs 3 cm above the deck: nothing aborts any more, not even low confidence.
+    assert run(sup2, t, t + 0.1, horizontal_error_m=0.06, p_conf=0.5, clearance_m=0.03) is Phase.TOUCHDOWN
+
+
+def test_bad_config_is_a_one_line_error():
+    with pytest.raises(InputError, match="tag_lost_s"):
+        SupervisorConfig(tag_lost_s=-1.0)

@@ -218,16 +218,120 @@ def _prediction_table(result: dict) -> None:
         typer.echo(f"optimal linear predictor (all six DoF) pad RMS error: {result['bound']['e_p_bound_cm']:.3g} cm")
 
 
+MethodOpt = Annotated[str, typer.Option(help="Deck predictor of the stack: specfuse, fft-kf, ar, persistence.")]
+
+
+def _trial_config(scenario: str, method: str, seed: int, max_time: float, gust: float, battery_soc: float,
+                  tag_loss: float, deck_list: float):  # fmt: skip
+    """A TrialConfig from CLI options (degrees converted here)."""
+    from specfuse.control.stack import StackConfig
+    from specfuse.predict.methods import METHODS
+    from specfuse.sim.faults import Faults
+    from specfuse.sim.trial import TrialConfig
+
+    if method not in METHODS:
+        raise InputError(f"--method {method!r} is not one of {', '.join(METHODS)}")
+    if not max_time > 0:
+        raise InputError(f"--max-time {max_time:g} must be positive")
+    faults = Faults(gust_peak_mps=gust, battery_soc=battery_soc, tag_loss_s=tag_loss, deck_list_rad=np.radians(deck_list))
+    return TrialConfig(load_scenario(scenario), seed, StackConfig(method=method), faults=faults, max_flight_s=max_time)
+
+
+MaxTimeOpt = Annotated[float, typer.Option(help="Longest flight before the trial is called off, s.")]
+GustOpt = Annotated[float, typer.Option(help="Fault: a 1-cosine gust of this peak (m/s) from the start of the descent.")]
+SocOpt = Annotated[float, typer.Option(help="Fault: battery state of charge at take-off (0-1].")]
+TagLossOpt = Annotated[float, typer.Option(help="Fault: the camera sees nothing for this long (s) from the descent.")]
+ListOpt = Annotated[float, typer.Option(help="Fault: the deck takes on this list (deg), ramped in from 3 s.")]
+
+
+@app.command()
+def land(
+    scenario: ScenarioOpt = "paper-sim",
+    method: MethodOpt = "specfuse",
+    seed: SeedOpt = 1,
+    as_json: JsonOpt = False,
+    plot: PlotOpt = None,
+    max_time: MaxTimeOpt = 60.0,
+    gust: GustOpt = 0.0,
+    battery_soc: SocOpt = 1.0,
+    tag_loss: TagLossOpt = 0.0,
+    deck_list: ListOpt = 0.0,
+) -> None:
+    """Fly one landing trial in closed loop and report the touchdown, fail-safe events and timing."""
+    from specfuse.sim.trial import run_trial
+
+    result = run_trial(_trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list))
+    if plot is not None:
+        from specfuse.plots import plot_landing
+
+        plot_landing(result, plot)
+    row = result.to_dict()
+    if as_json:
+        typer.echo(json.dumps(row, indent=2))
+        return
+    flat = {k: v for k, v in row.items() if k not in ("failsafe_events", "module_ms", "cycle_ms", "failed_on")}
+    flat["cycle_ms (median / p99)"] = f"{row['cycle_ms']['median']:.3g} / {row['cycle_ms']['p99']:.3g}"
+    _emit(flat, False, f"landing: {row['scenario']}, {method}, seed {seed}")
+    for e in row["failsafe_events"]:
+        typer.echo(f"  {e['t_s'] - result.config.warmup_s:7.2f} s  {e['from']:>9} -> {e['to']:<9} {e['reason']}")
+
+
+@app.command()
+def campaign(
+    scenario: ScenarioOpt = "paper-sim",
+    method: MethodOpt = "specfuse",
+    seeds: Annotated[str, typer.Option(help="Seeds, e.g. 1-50 or 1,4,7.")] = "1-10",
+    workers: Annotated[int, typer.Option(min=0, help="Processes (0: one per core).")] = 0,
+    out: Annotated[Optional[Path], typer.Option(help="JSON-lines results file; seeds already in it are skipped.")] = None,
+    as_json: JsonOpt = False,
+    max_time: MaxTimeOpt = 60.0,
+) -> None:
+    """Many seeded landing trials: a table per trial and the campaign's summary."""
+    from specfuse.predict.benchmark import parse_seeds
+    from specfuse.sim.campaign import run_campaign, summarise
+
+    try:
+        seed_list = parse_seeds(seeds)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0)
+    rows = run_campaign(base, seed_list, workers or None, out)
+    summary = {"scenario": base.scenario.name, "method": method, **summarise(rows)}
+    if as_json:
+        typer.echo(json.dumps({"summary": summary, "trials": rows}, indent=2))
+        return
+    _campaign_table(rows, summary)
+
+
+def _campaign_table(rows: list[dict], summary: dict) -> None:
+    table = Table(title=f"landing campaign: {summary['scenario']}, {summary['method']}, {summary['trials']} trials")
+    cols = ("seed", "outcome", "deviation cm", "attitude deg", "normal m/s", "tangential m/s", "time s", "e_p 1s cm")
+    for col in cols:
+        table.add_column(col, justify="right")
+    keys = ("landing_deviation_cm", "attitude_error_deg", "touchdown_rel_speed_mps", "touchdown_tangential_speed_mps",
+            "landing_time_s", "prediction_error_cm")  # fmt: skip
+    for r in rows:
+        table.add_row(str(r["seed"]), r["outcome"], *("-" if r[k] is None else _fmt(r[k]) for k in keys))
+    Console(width=120).print(table)
+    typer.echo(
+        f"success {summary['success_rate']:.1%} ({summary['trials']} trials), mean deviation "
+        f"{_fmt(summary['mean_deviation_cm'])} cm, max attitude error {_fmt(summary['max_attitude_error_deg'])} deg, "
+        f"cycle median {_fmt(summary['cycle_ms_median'])} ms"
+    )
+
+
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="Folder for the figures.")] = Path("out"),
-    duration: DurationOpt = 300.0,
+    seeds: Annotated[str, typer.Option(help="Seeds of the landing campaign.")] = "1-6",
 ) -> None:
-    """The main job on the embedded defaults: paper-sim deck motion and wind, tables and plots."""
+    """The main job on the embedded defaults: a short landing campaign on paper-sim, with figures."""
     out.mkdir(parents=True, exist_ok=True)
-    sea(scenario="paper-sim", duration=duration, seed=1, as_json=False, plot=out / "sea.png", export=None)
-    wind(scenario="paper-sim", duration=duration, seed=1, as_json=False, plot=out / "wind.png")
-    typer.echo(f"figures written to {out / 'sea.png'} and {out / 'wind.png'}")
+    sea(scenario="paper-sim", duration=300.0, seed=1, as_json=False, plot=out / "sea.png", export=None)
+    campaign(scenario="paper-sim", method="specfuse", seeds=seeds, workers=0, out=None, as_json=False, max_time=60.0)
+    land(scenario="paper-sim", method="specfuse", seed=1, as_json=False, plot=out / "landing.png", max_time=60.0,
+         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0)  # fmt: skip
+    typer.echo(f"figures written to {out / 'sea.png'} and {out / 'landing.png'}")
 
 
 @scenario_app.command("list")

@@ -107,3 +107,39 @@ def plot_prediction(scores: dict, bound: dict | None, path: str | Path, window_s
     ax.legend(loc="upper left")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+_PHASE_COLOURS = {
+    "approach": "#dddddd", "track": "#cfe2f3", "descend": "#d9ead3", "touchdown": "#b6d7a8",
+    "hover": "#fff2cc", "wave_off": "#f4cccc", "landed": "#ffffff",
+}  # fmt: skip
+
+
+def plot_landing(result, path: str | Path) -> None:
+    """A trial: 3-D paths of the UAV and the pad; heights and the phase against time."""
+    plt = _pyplot()
+    log = result.log
+    fig = plt.figure(figsize=(11, 9), constrained_layout=True)
+    ax = fig.add_subplot(2, 1, 1, projection="3d")
+    ax.plot(*log.uav_m.T, lw=1.2, label="UAV (truth)")
+    ax.plot(*log.pad_m.T, lw=1.0, label="pad centre")
+    if result.touchdown is not None:
+        ax.scatter(*log.uav_m[-1], color="k", s=20, label="touchdown")
+    ax.set(xlabel="east (m)", ylabel="north (m)", zlabel="up (m)")
+    ax.set_title(f"{result.config.scenario.name}, {result.config.stack.method}, seed {result.config.seed}: {result.outcome}")
+    ax.legend(loc="upper left")
+    ax = fig.add_subplot(2, 1, 2)
+    t = log.t_s - log.t_s[0]
+    start = 0
+    for i in range(1, len(log.phase) + 1):
+        if i == len(log.phase) or log.phase[i] != log.phase[start]:
+            ax.axvspan(t[start], t[min(i, len(t) - 1)], color=_PHASE_COLOURS.get(log.phase[start], "#ffffff"), lw=0)
+            ax.text(t[start], 0.98, log.phase[start], transform=ax.get_xaxis_transform(), fontsize=7, va="top")
+            start = i
+    ax.plot(t, log.uav_m[:, 2], lw=1.2, label="UAV height")
+    ax.plot(t, log.reference_m[:, 2], lw=0.8, ls="--", label="reference")
+    ax.plot(t, log.pad_m[:, 2], lw=1.0, label="deck (pad) height")
+    ax.set(xlabel="time since take-off (s)", ylabel="height (m)")
+    ax.legend(loc="upper right")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,79 @@
+"""Landing benchmark, run by hand (``make bench-landing``): a paper-sim campaign and the onboard loop's timing.
+
+Writes ``bench/landing.json`` and ``bench/LANDING.md`` (the table the README quotes). Trials run
+in parallel processes (one per core); the per-cycle timings come from inside each trial and the
+30 s trial wall time from a separate single-process run.
+
+    python bench/landing.py [--seeds 1-50] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from specfuse.predict.benchmark import parse_seeds  # noqa: E402
+from specfuse.scenario import load_scenario  # noqa: E402
+from specfuse.sim.campaign import run_campaign, summarise  # noqa: E402
+from specfuse.sim.trial import TrialConfig, run_trial  # noqa: E402
+
+HERE = Path(__file__).parent
+PAPER = {"success_rate": 0.988, "mean_deviation_cm": 4.8, "prediction_error_cm": 3.2, "latency_ms": 82.0, "peak_ram_mb": 268.0}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="1-50")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--max-time", type=float, default=60.0)
+    args = ap.parse_args()
+    seeds = parse_seeds(args.seeds)
+    base = TrialConfig(load_scenario("paper-sim"), seeds[0], max_flight_s=args.max_time)
+    t0 = time.perf_counter()
+    rows = run_campaign(base, seeds, workers=args.workers)
+    campaign_s = time.perf_counter() - t0
+    summary = summarise(rows)
+    # Wall time of one 30 s flight in this process, with and without the deck history warm-up.
+    one = run_trial(TrialConfig(load_scenario("paper-sim"), 1, warmup_s=300.0, max_flight_s=30.0))
+    quick = run_trial(TrialConfig(load_scenario("paper-sim"), 1, warmup_s=0.0, max_flight_s=30.0))
+    result = {
+        "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
+                    "cores": os.cpu_count()},  # fmt: skip
+        "seeds": args.seeds,
+        "campaign_wall_s": round(campaign_s, 1),
+        "summary": summary,
+        "trial_30s_wall_s": {"with_300s_warmup": round(one.wall_s, 2), "without_warmup": round(quick.wall_s, 2)},
+        "paper": PAPER,
+        "trials": rows,
+    }
+    (HERE / "landing.json").write_text(json.dumps(result, indent=2) + "\n")
+    s = summary
+    lines = [
+        f"# Landing benchmark (paper-sim, seeds {args.seeds}, `python bench/landing.py`)",
+        "",
+        "| figure | SpecFuse (ours, measured) | paper |",
+        "|---|---|---|",
+        f"| success rate | {s['success_rate']:.1%} ({s['trials']} trials) | {PAPER['success_rate']:.1%} (2,000) |",
+        f"| mean landing deviation, cm (landed trials) | {s['mean_deviation_cm']} ({s['landed']} landed) | {PAPER['mean_deviation_cm']} |",
+        f"| max attitude error at touchdown, deg | {s['max_attitude_error_deg']} | < 10 (criterion) |",
+        f"| mean touchdown normal / tangential speed, m/s | {s['mean_touchdown_rel_speed_mps']} / {s['mean_touchdown_tangential_speed_mps']} | - |",
+        f"| pad prediction error at 1 s, cm | {s['mean_prediction_error_cm']} | {PAPER['prediction_error_cm']} |",
+        f"| control cycle median / worst p99, ms | {s['cycle_ms_median']} / {s['cycle_ms_p99_max']} | {PAPER['latency_ms']} (latency, Orin NX) |",
+        f"| 30 s trial wall time, s (with 300 s deck warm-up / without) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['without_warmup']} | - |",
+        "",
+        f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",
+    ]
+    (HERE / "LANDING.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

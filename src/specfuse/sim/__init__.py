@@ -1,0 +1,1 @@
+"""Closed-loop simulation: trials, touchdown, campaigns."""

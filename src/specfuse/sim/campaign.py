@@ -1,0 +1,126 @@
+"""Many seeded trials: run them in parallel, append each result as one JSON line, resume where it stopped.
+
+A campaign is a list of seeds for one scenario and stack. Results go to a JSON-lines file as
+each trial finishes, so an interrupted campaign loses at most the trials in flight and
+``resume`` skips the seeds already recorded. Trials are independent and deterministic, so
+the order of completion does not change any number.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from specfuse.errors import InputError
+from specfuse.sim.trial import TrialConfig, run_trial
+
+
+def _one(config: TrialConfig) -> dict:
+    return run_trial(config).to_dict()
+
+
+def done_seeds(path: Path) -> set[int]:
+    """Seeds already in a results file (a truncated last line, from a killed run, is ignored)."""
+    seeds = set()
+    if not path.exists():
+        return seeds
+    for line in path.read_text().splitlines():
+        try:
+            seeds.add(int(json.loads(line)["seed"]))
+        except (ValueError, KeyError, TypeError):
+            continue
+    return seeds
+
+
+def read_results(path: Path) -> list[dict]:
+    """Every complete result line of a results file."""
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            continue
+    return rows
+
+
+def run_campaign(
+    base: TrialConfig,
+    seeds: Iterable[int],
+    workers: int | None = None,
+    out: Path | None = None,
+    on_result: Callable[[dict], None] | None = None,
+) -> list[dict]:
+    """Run ``base`` for every seed (``workers`` processes; 1 runs in this process); results in seed order.
+
+    With ``out``, seeds already in that file are skipped and new results are appended to it.
+    """
+    seeds = list(seeds)
+    if not seeds:
+        raise InputError("campaign: no seeds given")
+    previous = read_results(out) if out is not None and out.exists() else []
+    have = {int(r["seed"]) for r in previous}
+    todo = [s for s in seeds if s not in have]
+    results = {int(r["seed"]): r for r in previous if int(r["seed"]) in seeds}
+    workers = workers or min(len(todo), os.cpu_count() or 1) or 1
+    sink = out.open("a") if out is not None else None
+    if sink is not None and out.stat().st_size and not out.read_bytes().endswith(b"\n"):
+        sink.write("\n")  # a killed run left half a line: start the next result on its own line
+
+    def record(row: dict) -> None:
+        results[int(row["seed"])] = row
+        if sink is not None:
+            sink.write(json.dumps(row) + "\n")
+            sink.flush()
+        if on_result is not None:
+            on_result(row)
+
+    configs = [replace(base, seed=s) for s in todo]
+    try:
+        if workers == 1 or len(configs) <= 1:
+            for c in configs:
+                record(_one(c))
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                for row in pool.map(_one, configs):
+                    record(row)
+    finally:
+        if sink is not None:
+            sink.close()
+    return [results[s] for s in seeds if s in results]
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Success rate and the landing metrics' means over a campaign's results."""
+    n = len(rows)
+    landed = [r for r in rows if r["landing_deviation_cm"] is not None]
+
+    def mean(key: str, subset: list[dict]) -> float | None:
+        values = [r[key] for r in subset if r[key] is not None]
+        return round(float(np.mean(values)), 3) if values else None
+
+    outcomes: dict[str, int] = {}
+    for r in rows:
+        outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+    cycles = [r["cycle_ms"]["median"] for r in rows]
+    p99 = [r["cycle_ms"]["p99"] for r in rows]
+    return {
+        "trials": n,
+        "success_rate": round(sum(r["success"] for r in rows) / n, 4) if n else None,
+        "landed": len(landed),
+        "mean_deviation_cm": mean("landing_deviation_cm", landed),
+        "max_attitude_error_deg": max((r["attitude_error_deg"] for r in landed), default=None),
+        "mean_attitude_error_deg": mean("attitude_error_deg", landed),
+        "mean_touchdown_rel_speed_mps": mean("touchdown_rel_speed_mps", landed),
+        "mean_touchdown_tangential_speed_mps": mean("touchdown_tangential_speed_mps", landed),
+        "mean_landing_time_s": mean("landing_time_s", landed),
+        "mean_prediction_error_cm": mean("prediction_error_cm", rows),
+        "cycle_ms_median": round(float(np.median(cycles)), 4) if cycles else None,
+        "cycle_ms_p99_max": round(float(np.max(p99)), 4) if p99 else None,
+        "outcomes": outcomes,
+    }

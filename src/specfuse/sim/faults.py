@@ -1,0 +1,85 @@
+"""Injected faults for fail-safe tests and campaigns: a strong gust, a weak battery, a lost tag, a listing deck.
+
+Each fault is part of the simulated world, never of the onboard stack: the stack has to notice
+it through its sensors like it would in flight. Phase-triggered faults (gust, tag loss) start
+when the supervisor first enters the named phase, so they hit at the moment that matters
+whatever the trial's timing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from specfuse.errors import InputError
+from specfuse.world.vessel import Vessel
+
+
+@dataclass(frozen=True)
+class Faults:
+    """What goes wrong in a trial (all off by default; SI, rad).
+
+    Attributes
+    ----------
+    gust_peak_mps : 1-cosine gust peak added to the wind, m/s (0: none), blowing toward ``gust_direction_rad``
+        (``None``: with the mean wind), starting ``gust_delay_s`` after the first entry into ``trigger_phase``
+        and lasting ``gust_duration_s``.
+    battery_soc : state of charge at take-off (1: full).
+    tag_loss_s : the camera sees nothing for this long from the first entry into ``trigger_phase`` (0: none).
+    deck_list_rad : a roll the deck takes on, ramped smoothly over ``deck_list_ramp_s`` from
+        ``deck_list_start_s`` after take-off (a shifting load, a flooding compartment).
+    """
+
+    gust_peak_mps: float = 0.0
+    gust_direction_rad: float | None = None
+    gust_delay_s: float = 0.3
+    gust_duration_s: float = 3.0
+    battery_soc: float = 1.0
+    tag_loss_s: float = 0.0
+    trigger_phase: str = "descend"
+    deck_list_rad: float = 0.0
+    deck_list_start_s: float = 3.0
+    deck_list_ramp_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in ("gust_peak_mps", "tag_loss_s", "deck_list_start_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"faults: {name}={value!r} is invalid; it must be finite and >= 0")
+        for name in ("gust_duration_s", "deck_list_ramp_s", "gust_delay_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"faults: {name}={value!r} is invalid; it must be finite and > 0")
+        if not (0.0 < self.battery_soc <= 1.0):
+            raise InputError(f"faults: battery_soc={self.battery_soc!r} is invalid; it must be in (0, 1]")
+        if not (math.isfinite(self.deck_list_rad) and abs(self.deck_list_rad) < math.pi / 2):
+            raise InputError(f"faults: deck_list_rad={self.deck_list_rad!r} is invalid; it must be within +-90 deg")
+
+    @property
+    def any(self) -> bool:
+        return bool(self.gust_peak_mps or self.battery_soc < 1.0 or self.tag_loss_s or self.deck_list_rad)
+
+
+class ListingVessel(Vessel):
+    """A vessel whose roll gains a smooth ramp ``list * s((t - start) / ramp)`` on top of the waves.
+
+    ``s`` is the smoothstep ``3 x^2 - 2 x^3`` on ``[0, 1]``; its rate and acceleration are added to the
+    roll's, so deck kinematics and the deck sensor stay consistent.
+    """
+
+    def __init__(self, base: Vessel, list_rad: float, start_s: float, ramp_s: float) -> None:
+        self.__dict__.update(base.__dict__)
+        self._list = (float(list_rad), float(start_s), float(ramp_s))
+
+    def motions(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        eta = super().motions(t, order)
+        amp, start, ramp = self._list
+        x = np.clip((np.atleast_1d(np.asarray(t, float)) - start) / ramp, 0.0, 1.0)
+        inside = (x > 0.0) & (x < 1.0)
+        profile = (3 * x**2 - 2 * x**3, np.where(inside, 6 * x * (1 - x) / ramp, 0.0),
+                   np.where(inside, (6 - 12 * x) / ramp**2, 0.0))[order]  # fmt: skip
+        eta = eta.copy()
+        eta[:, 3] += amp * profile
+        return eta

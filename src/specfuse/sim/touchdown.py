@@ -1,0 +1,103 @@
+"""Touchdown: when the landing gear meets the moving, tilting deck, and how good the landing was.
+
+The deck near the pad is the plane through the pad centre normal to the deck's body ``z``
+axis (the deck is flat over the 2 x 2 m landing area). Touchdown is the first moment a leg
+tip reaches that plane; within a control period the crossing time is interpolated linearly
+between the clearances before and after the step. Metrics, in the deck frame at that moment:
+
+* deviation: distance from the pad centre to the UAV CG's foot point on the deck plane;
+* attitude error: angle between the UAV's body ``z`` and the deck normal;
+* relative velocity: UAV CG velocity minus the velocity of the deck point under it, split into
+  the normal component (positive toward the deck) and the tangential magnitude.
+
+Success (:class:`TouchdownLimits`): deviation under 5 cm, attitude error under 10 deg (the
+paper's criterion) and normal speed under 1.0 m/s, a typical rating of a small UAV's landing
+gear: a faster arrival is a hard impact and counts as a failure even if it lands on the pad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, Quadrotor, rotation_matrix
+from specfuse.world.vessel import Vessel
+
+LANDING_AREA_HALF_WIDTH_M = 1.0
+"""Half the side of the square landing area around the pad centre, m (contact is detected inside it)."""
+
+
+@dataclass(frozen=True)
+class TouchdownLimits:
+    """The success envelope (SI, rad)."""
+
+    deviation_m: float = 0.05
+    attitude_error_rad: float = math.radians(10.0)
+    normal_speed_mps: float = 1.0
+
+
+@dataclass(frozen=True)
+class Touchdown:
+    """A touchdown and its metrics (deck frame)."""
+
+    t_s: float
+    deviation_m: float
+    attitude_error_rad: float
+    normal_speed_mps: float
+    tangential_speed_mps: float
+    on_landing_area: bool
+    success: bool
+    failed_on: tuple[str, ...]
+
+
+def gear_clearance_m(quad: Quadrotor, state: np.ndarray, pad_position_m: np.ndarray, deck_normal: np.ndarray) -> float:
+    """Lowest leg tip's height above the deck plane, m (negative: through it)."""
+    tips = quad.leg_tips_world(state)
+    return float(np.min((tips - pad_position_m) @ deck_normal))
+
+
+def over_landing_area(position_m: np.ndarray, pad_position_m: np.ndarray, deck_rotation: np.ndarray) -> bool:
+    """Whether a point's foot on the deck plane lies inside the square landing area around the pad.
+
+    Contact is only looked for there: elsewhere the UAV is over the water or the rest of the
+    vessel, which the planner keeps it clear of.
+    """
+    rel = deck_rotation.T @ (np.asarray(position_m) - pad_position_m)
+    return bool(max(abs(rel[0]), abs(rel[1])) <= LANDING_AREA_HALF_WIDTH_M)
+
+
+def evaluate_touchdown(
+    quad: Quadrotor,
+    vessel: Vessel,
+    pad_offset_body_m: np.ndarray,
+    t_s: float,
+    state: np.ndarray,
+    limits: TouchdownLimits = TouchdownLimits(),
+) -> Touchdown:
+    """Metrics of a touchdown at ``t_s`` with the UAV in ``state`` (interpolated to the contact)."""
+    pad = vessel.point(np.array([t_s]), pad_offset_body_m)
+    rot_deck = pad.rotation[0]
+    normal = rot_deck[:, 2]
+    rel = state[POSITION] - pad.position[0]
+    rel_deck = rot_deck.T @ rel
+    deviation = float(math.hypot(rel_deck[0], rel_deck[1]))
+    body_z = rotation_matrix(state[QUATERNION])[:, 2]
+    attitude = float(math.acos(min(1.0, max(-1.0, float(body_z @ normal)))))
+    under = np.asarray(pad_offset_body_m, float) + np.array([rel_deck[0], rel_deck[1], 0.0])
+    deck_v = vessel.point(np.array([t_s]), under).velocity[0]
+    v_rel = state[VELOCITY] - deck_v
+    normal_speed = float(-(v_rel @ normal))
+    tangential = float(np.linalg.norm(v_rel + normal_speed * normal))
+    on_area = bool(max(abs(rel_deck[0]), abs(rel_deck[1])) <= LANDING_AREA_HALF_WIDTH_M)
+    failed = []
+    if not on_area:
+        failed.append("off the landing area")
+    if deviation >= limits.deviation_m:
+        failed.append("deviation")
+    if attitude >= limits.attitude_error_rad:
+        failed.append("attitude")
+    if normal_speed >= limits.normal_speed_mps:
+        failed.append("hard impact")
+    return Touchdown(t_s, deviation, attitude, normal_speed, tangential, on_area, not failed, tuple(failed))

@@ -1,0 +1,158 @@
+"""Closed-loop landing trials: the real stack, plant, sensors and world, with injected faults.
+
+Each trial runs the whole onboard stack (predictor, estimator, tag fusion, supervisor, OSQP MPC,
+geometric controller) against the simulated plant; nothing is mocked. The fault trials check
+the fail-safe's promise: each fault ends in hover or wave-off, never in a touchdown outside the
+success envelope.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from specfuse.cli import main
+from specfuse.errors import InputError
+from specfuse.scenario import load_scenario
+from specfuse.sim.campaign import done_seeds, run_campaign
+from specfuse.sim.faults import Faults
+from specfuse.sim.touchdown import evaluate_touchdown
+from specfuse.sim.trial import TrialConfig, run_trial
+from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, X40, Quadrotor
+from specfuse.world.build import build_world
+
+PAPER = load_scenario("paper-sim")
+# A shorter deck history than a real ship's keeps the tests quick; the fail-safe does not depend on it.
+FAST = dict(warmup_s=120.0, max_flight_s=25.0)
+
+
+def _never_bad_touchdown(result) -> None:
+    td = result.touchdown
+    assert td is None or td.success, f"touched down outside the envelope: {td}"
+
+
+def _ended_in(result, phases: set[str]) -> set[str]:
+    visited = {e["to"] for e in result.events}
+    assert visited & phases, f"no {phases} in {[(e['to'], e['reason']) for e in result.events]}"
+    return visited
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return run_trial(TrialConfig(PAPER, 2, **FAST))
+
+
+def test_nominal_trial_flies_the_phases_in_order_and_is_deterministic(nominal):
+    phases = [e["to"] for e in nominal.events]
+    assert phases[:2] == ["track", "descend"], phases
+    assert all(e["reason"] for e in nominal.events)
+    _never_bad_touchdown(nominal)
+    # The stack tracked the pad: in the final phases the UAV stays within a few cm of it horizontally.
+    log = nominal.log
+    close = np.isin(np.array(log.phase), ["descend", "touchdown"])
+    assert close.any()
+    err = np.linalg.norm((log.uav_m - log.pad_m)[close, :2], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.08
+    # It never saw the truth, yet its own position estimate stayed within a few cm of it.
+    assert np.sqrt(np.mean(np.sum((log.uav_est_m - log.uav_m) ** 2, axis=1))) < 0.05
+    again = run_trial(TrialConfig(PAPER, 2, **FAST))
+    np.testing.assert_array_equal(again.log.uav_m, log.uav_m)
+    assert again.events == nominal.events
+
+
+def test_gust_of_18_mps_ends_in_wave_off_not_a_bad_touchdown():
+    result = run_trial(TrialConfig(PAPER, 2, faults=Faults(gust_peak_mps=18.0), **FAST))
+    _never_bad_touchdown(result)
+    _ended_in(result, {"wave_off", "hover"})
+
+
+def test_battery_below_21_v_hovers_and_does_not_land():
+    result = run_trial(TrialConfig(PAPER, 2, faults=Faults(battery_soc=0.03), **FAST))
+    assert result.touchdown is None
+    assert result.outcome == "hover (battery)"
+    assert any("battery" in e["reason"] for e in result.events)
+
+
+def test_three_second_tag_loss_waves_off():
+    result = run_trial(TrialConfig(PAPER, 2, faults=Faults(tag_loss_s=3.0), **FAST))
+    _never_bad_touchdown(result)
+    assert any("tag lost" in e["reason"] for e in result.events)
+
+
+def test_deck_inclination_over_35_deg_never_lands():
+    result = run_trial(TrialConfig(PAPER, 2, faults=Faults(deck_list_rad=math.radians(40.0)), **FAST))
+    assert result.touchdown is None
+    _ended_in(result, {"wave_off", "hover"})
+
+
+def test_touchdown_metrics_in_the_deck_frame():
+    world = build_world(PAPER, 3, 30.0)
+    quad = Quadrotor(X40)
+    t = 12.0
+    pad = world.pad(np.array([t]))
+    rot = pad.rotation[0]
+    state = quad.hover_state(pad.position[0] + rot @ np.array([0.036, -0.048, 0.12]))
+    # Square to the deck, moving with it plus 0.5 m/s into it and 0.2 m/s along its x axis.
+    w, x, y, z = _quaternion_from_matrix(rot)
+    state[QUATERNION] = [w, x, y, z]
+    deck_v = world.vessel.point(np.array([t]), world.pad_offset_m + np.array([0.036, -0.048, 0.0])).velocity[0]
+    state[VELOCITY] = deck_v - 0.5 * rot[:, 2] + 0.2 * rot[:, 0]
+    td = evaluate_touchdown(quad, world.vessel, world.pad_offset_m, t, state)
+    assert td.deviation_m == pytest.approx(0.06, abs=1e-9)
+    assert td.attitude_error_rad == pytest.approx(0.0, abs=1e-6)
+    assert td.normal_speed_mps == pytest.approx(0.5, abs=1e-6)
+    assert td.tangential_speed_mps == pytest.approx(0.2, abs=1e-6)
+    assert not td.success and td.failed_on == ("deviation",)  # 6 cm is outside the 5 cm envelope
+    state[POSITION] = pad.position[0] + rot @ np.array([0.01, 0.0, 0.12])
+    assert evaluate_touchdown(quad, world.vessel, world.pad_offset_m, t, state).success
+
+
+def _quaternion_from_matrix(r: np.ndarray) -> tuple[float, float, float, float]:
+    w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
+    return w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w)
+
+
+def test_campaign_appends_results_and_resumes(tmp_path):
+    out = tmp_path / "runs.jsonl"
+    base = TrialConfig(PAPER, 0, warmup_s=60.0, max_flight_s=3.0)
+    first = run_campaign(base, [4], workers=1, out=out)
+    assert done_seeds(out) == {4}
+    with out.open("a") as f:
+        f.write('{"seed": 9, "trunc')  # a line cut off by a killed run is ignored, not fatal
+    rows = run_campaign(base, [4, 5], workers=1, out=out)
+    assert [r["seed"] for r in rows] == [4, 5]
+    assert rows[0] == first[0]  # seed 4 was read back, not flown again
+    assert done_seeds(out) == {4, 5}
+
+
+def test_land_cli_prints_one_json_object(capsys, tmp_path):
+    png = tmp_path / "landing.png"
+    code = main(["land", "--seed", "1", "--max-time", "4", "--json", "--plot", str(png)])
+    assert code == 0
+    row = json.loads(capsys.readouterr().out)
+    for key in ("success", "landing_deviation_cm", "attitude_error_deg", "touchdown_rel_speed_mps", "landing_time_s",
+                "prediction_error_cm", "failsafe_events", "cycle_ms", "peak_rss_mb"):  # fmt: skip
+        assert key in row
+    assert row["cycle_ms"]["median"] > 0 and row["cycle_ms"]["p99"] >= row["cycle_ms"]["median"]
+    assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "argv, word",
+    [
+        (["land", "--method", "magic"], "--method"),
+        (["land", "--max-time", "-1"], "--max-time"),
+        (["land", "--battery-soc", "1.5"], "battery_soc"),
+        (["campaign", "--seeds", "x"], "seed"),
+    ],
+)
+def test_land_cli_bad_input_is_one_line(capsys, argv, word):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert word in err and "\n" not in err and "Traceback" not in err
+
+
+def test_trial_config_is_validated():
+    with pytest.raises(InputError, match="max_flight_s"):
+        TrialConfig(PAPER, 1, max_flight_s=5000.0)

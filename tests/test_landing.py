@@ -23,8 +23,8 @@ from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, X40, Quad
 from specfuse.world.build import build_world
 
 PAPER = load_scenario("paper-sim")
-# A shorter deck history than a real ship's keeps the tests quick; the fail-safe does not depend on it.
-FAST = dict(warmup_s=120.0, max_flight_s=25.0)
+# The default 300 s of deck history before take-off (a ship's predictor runs long before a landing).
+FAST = dict(max_flight_s=25.0)
 
 
 def _never_bad_touchdown(result) -> None:

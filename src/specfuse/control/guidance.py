@@ -17,10 +17,10 @@ plus an offset that each phase moves toward its own target at a limited speed:
 
 The velocity and acceleration references follow by differentiating along the horizon.
 A calm touchdown moment: the descent from the final height takes ``T_d``; the window is calm
-when, at ``t + T_d``, the predicted inclination, pad acceleration and forecast spread are all
-small and no moment within ``calm_lookahead_s`` after it is clearly calmer. With ``p_conf``
-below ``timing_p_conf`` the forecast is not trusted for timing and the measured deck attitude
-decides instead. In the last ``align_clearance_m`` the thrust axis is kept within
+when, at ``t + T_d``, the predicted angle between the deck normal and the UAV's thrust axis,
+and the pad acceleration are both small and no moment within
+``calm_lookahead_s`` after it is clearly calmer. With ``p_conf`` below ``timing_p_conf`` the
+forecast is not trusted for timing and the deck attitude now decides instead. In the last ``align_clearance_m`` the thrust axis is kept within
 ``align_angle_rad`` of the predicted deck normal, so the UAV meets the deck square to it.
 """
 
@@ -40,24 +40,23 @@ class GuidanceConfig:
     """Heights (CG above the pad surface, m), speeds (m/s) and calm-window thresholds."""
 
     hold_height_m: float = 1.5
-    final_height_m: float = 0.65
+    final_height_m: float = 0.60
     hover_height_m: float = 2.0
     wave_off_height_m: float = 3.5
     approach_speed_mps: float = 2.0
     approach_accel_mps2: float = 0.8
     descent_speed_mps: float = 0.5
-    touchdown_speed_mps: float = 0.5
+    touchdown_speed_mps: float = 0.6
     climb_speed_mps: float = 1.5
     touchdown_overshoot_m: float = 0.10
     blend_time_s: float = 1.5
     deck_margin_m: float = 0.15
-    calm_inclination_rad: float = math.radians(8.0)
-    calm_accel_mps2: float = 1.5
-    calm_std_m: float = 0.30
+    calm_mismatch_rad: float = math.radians(10.0)
+    calm_accel_mps2: float = 2.0
     calm_lookahead_s: float = 0.35
     timing_p_conf: float = 0.9
-    align_clearance_m: float = 0.20
-    align_angle_rad: float = math.radians(5.0)
+    align_clearance_m: float = 0.08
+    align_angle_rad: float = math.radians(7.0)
     hold_tolerance_m: float = 0.3
     final_tolerance_m: float = 0.04
 
@@ -214,20 +213,25 @@ class Guidance:
         c = self.config
         return (c.final_height_m - self.gear_height_m) / c.touchdown_speed_mps
 
-    def calm_window(self, pad: PadOutlook, measured_inclination_rad: float) -> bool:
-        """Whether starting the committed descent now meets the deck at a calm moment (module docstring)."""
+    def calm_window(self, pad: PadOutlook, thrust_axis: np.ndarray) -> bool:
+        """Whether starting the committed descent now meets the deck at a calm moment (module docstring).
+
+        "Calm" is judged against the UAV's own thrust axis (world unit vector): what matters at
+        contact is the angle between the deck normal and the way the UAV leans (into the wind),
+        not the deck's inclination from the vertical alone.
+        """
         c = self.config
+        mismatch = np.arccos(np.clip(pad.normal @ np.asarray(thrust_axis, float), -1.0, 1.0))
         if pad.p_conf < c.timing_p_conf:
-            return measured_inclination_rad <= c.calm_inclination_rad
+            return bool(mismatch[0] <= c.calm_mismatch_rad)
         tau = pad.times_s - pad.times_s[0]
         t_arrive = self.descent_time_s()
         window = (tau >= t_arrive - 1e-9) & (tau <= t_arrive + c.calm_lookahead_s + 1e-9)
         if not window.any():
             return False
         score = (
-            (pad.inclination_rad / c.calm_inclination_rad) ** 2
+            (mismatch / c.calm_mismatch_rad) ** 2
             + (np.linalg.norm(pad.accel_mps2, axis=1) / c.calm_accel_mps2) ** 2
-            + (np.linalg.norm(pad.std_m, axis=1) / c.calm_std_m) ** 2
         )
         first = int(np.argmax(window))
-        return bool(score[first] <= 1.0 and score[first] <= score[window].min() + 0.1)
+        return bool(score[first] <= 1.0 and score[first] <= score[window].min() + 0.3)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,12 +29,12 @@ from specfuse.vehicle.quadrotor import rotation_matrix
 from specfuse.vehicle.sensors import TagSample
 
 
-class PadTracker:
-    """Kalman estimate of the forecast's pad error from tag fixes (world ENU, m and m/s).
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tuning of the tag/forecast fusion.
 
-    Parameters
+    Attributes
     ----------
-    camera_offset_body_m : camera optical centre, body FLU from the CG, m.
     rate_noise : random-walk intensity of the error rate, m/s^2 / sqrt(Hz).
     fix_noise_m : standard deviation of one fix, m (tag noise plus the UAV estimate's).
     drift_time_s : ``T``, how long a rate error keeps growing into the forecast, s.
@@ -41,25 +42,31 @@ class PadTracker:
     history_s : how long predicted pad positions are kept for delayed fixes, s.
     """
 
-    def __init__(
-        self,
-        camera_offset_body_m: np.ndarray,
-        rate_noise: float = 0.6,
-        fix_noise_m: float = 0.01,
-        drift_time_s: float = 0.5,
-        gate_m: float = 0.5,
-        history_s: float = 1.0,
-    ) -> None:
-        values = (("rate_noise", rate_noise), ("fix_noise_m", fix_noise_m), ("drift_time_s", drift_time_s),
-                  ("gate_m", gate_m), ("history_s", history_s))  # fmt: skip
-        for name, value in values:
+    rate_noise: float = 0.6
+    fix_noise_m: float = 0.01
+    drift_time_s: float = 0.5
+    gate_m: float = 0.5
+    history_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
             if not (math.isfinite(value) and value > 0):
                 raise InputError(f"pad tracker: {name}={value!r} is invalid; it must be finite and > 0")
+
+
+class PadTracker:
+    """Kalman estimate of the forecast's pad error from tag fixes (world ENU, m and m/s).
+
+    ``camera_offset_body_m`` is the camera optical centre, body FLU from the CG, m.
+    """
+
+    def __init__(self, camera_offset_body_m: np.ndarray, config: TrackerConfig = TrackerConfig()) -> None:
+        self.config = config
         self._camera = np.asarray(camera_offset_body_m, float).reshape(3)
-        self._q, self._r, self._drift = rate_noise**2, fix_noise_m**2, drift_time_s
-        self._gate = gate_m
+        self._q, self._r, self._drift = config.rate_noise**2, config.fix_noise_m**2, config.drift_time_s
+        self._gate = config.gate_m
         self._history: deque[tuple[float, np.ndarray]] = deque()
-        self._history_s = history_s
+        self._history_s = config.history_s
         self._x = np.zeros((3, 2))  # per axis: error, error rate
         self._p = np.array([1.0, 0.0, 0.0, 0.25])  # shared covariance (all axes alike): p00, p01, p10, p11
         self.last_fix_s = -math.inf

@@ -29,13 +29,13 @@ from specfuse.control.attitude import AttitudeGains, GeometricController
 from specfuse.control.estimator import EstimatorConfig, UavEstimator
 from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook
 from specfuse.control.mpc import MpcConfig, TrackingMpc
-from specfuse.control.pad_tracker import PadTracker
+from specfuse.control.pad_tracker import PadTracker, TrackerConfig
 from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
 from specfuse.predict.base import NotReadyError
 from specfuse.predict.deck import DeckGeometry, DeckPredictor
 from specfuse.predict.methods import method_factory
 from specfuse.scenario import DeckImuSpec
-from specfuse.vehicle.quadrotor import Quadrotor
+from specfuse.vehicle.quadrotor import Quadrotor, rotation_matrix
 from specfuse.vehicle.sensors import SensorFrame
 from specfuse.world.vessel import rotation_matrix as euler_rotation
 
@@ -65,6 +65,7 @@ class StackConfig:
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
     attitude: AttitudeGains = field(default_factory=AttitudeGains)
 
 
@@ -104,7 +105,7 @@ class OnboardStack:
         self.config = config
         self.predictor = DeckPredictor(method_factory(config.method, deck_imu), geometry, rate_hz=deck_imu.rate_hz)
         self.estimator = UavEstimator(config.estimator, config.dt_s)
-        self.tracker = PadTracker(camera_offset_body_m)
+        self.tracker = PadTracker(camera_offset_body_m, config.tracker)
         self.supervisor = Supervisor(config.supervisor)
         gear = -float(np.min(np.asarray(quad.params.leg_tips_body_m)[:, 2]))
         self.guidance = Guidance(config.guidance, gear)
@@ -152,7 +153,7 @@ class OnboardStack:
         pad = self._corrected(t_s, pad)
         d, a = self.config.actuation_delay_s, self._accel_prev
         state = np.concatenate([est.position_m + est.velocity_mps * d + 0.5 * a * d * d, est.velocity_mps + a * d])
-        phase = self._supervise(t_s, pad, state[:3], battery_v)
+        phase = self._supervise(t_s, pad, state[:3], rotation_matrix(est.quaternion)[:, 2], battery_v)
         ref = self.guidance.reference(phase, pad, self.config.mpc.horizon)
         t3 = clock()
         sol = self.mpc.solve(state, self._accel_prev, ref.state, ref.accel_mps2, ref.z_min_m)
@@ -200,7 +201,8 @@ class OnboardStack:
                           pad.mean_position_m + dp[0], pad.normal, pad.inclination_rad, pad.std_m,
                           pad.heading_rad, pad.p_conf)  # fmt: skip
 
-    def _supervise(self, t_s: float, pad: PadOutlook, position_m: np.ndarray, battery_v: float) -> Phase:
+    def _supervise(self, t_s: float, pad: PadOutlook, position_m: np.ndarray, thrust_axis: np.ndarray,
+                   battery_v: float) -> Phase:  # fmt: skip
         g = self.guidance
         tau = pad.times_s - pad.times_s[0]
         ahead = tau <= g.descent_time_s() + g.config.calm_lookahead_s
@@ -217,7 +219,7 @@ class OnboardStack:
             horizontal_error_m=horizontal_error,
             at_hold_point=g.at_hold_point(position_m, pad),
             at_final_height=g.at_final_height(position_m, pad),
-            calm_window=g.calm_window(pad, float(pad.inclination_rad[0])),
+            calm_window=g.calm_window(pad, thrust_axis),
             clearance_m=clearance,
         )
         return self.supervisor.step(inputs)

@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench bench-landing clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,11 @@ test: $(STAMP)
 ## bench: timing and accuracy figures (by hand; writes bench/results.json)
 bench: $(STAMP)
 	$(BIN)/python bench/run.py --seeds 1-6 --duration 300
+
+## bench-landing: landing campaign on paper-sim seeds 1-50 and onboard timing (by hand; writes bench/LANDING.md)
+bench-landing: $(STAMP)
+	$(BIN)/python bench/landing.py --seeds 1-50
+	$(BIN)/specfuse bench --json > bench/onboard.json
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info out

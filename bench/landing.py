@@ -38,19 +38,20 @@ def main() -> None:
     seeds = parse_seeds(args.seeds)
     base = TrialConfig(load_scenario("paper-sim"), seeds[0], max_flight_s=args.max_time)
     t0 = time.perf_counter()
-    rows = run_campaign(base, seeds, workers=args.workers)
+    rows = run_campaign(base, seeds, workers=args.workers, out=HERE / "landing.jsonl")  # resumable
     campaign_s = time.perf_counter() - t0
     summary = summarise(rows)
-    # Wall time of one 30 s flight in this process, with and without the deck history warm-up.
-    one = run_trial(TrialConfig(load_scenario("paper-sim"), 1, warmup_s=300.0, max_flight_s=30.0))
-    quick = run_trial(TrialConfig(load_scenario("paper-sim"), 1, warmup_s=0.0, max_flight_s=30.0))
+    # Wall time of one 30 s flight in this process: the whole trial, and the closed-loop flight
+    # alone (without feeding the 300 s deck history to the predictor first).
+    one = run_trial(TrialConfig(load_scenario("paper-sim"), 1, max_flight_s=30.0))
     result = {
         "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                     "cores": os.cpu_count()},  # fmt: skip
         "seeds": args.seeds,
         "campaign_wall_s": round(campaign_s, 1),
         "summary": summary,
-        "trial_30s_wall_s": {"with_300s_warmup": round(one.wall_s, 2), "without_warmup": round(quick.wall_s, 2)},
+        "trial_30s_wall_s": {"with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
+                             "flight_simulated_s": round(float(one.log.t_s[-1] - one.log.t_s[0]), 2)},  # fmt: skip
         "paper": PAPER,
         "trials": rows,
     }
@@ -67,7 +68,7 @@ def main() -> None:
         f"| mean touchdown normal / tangential speed, m/s | {s['mean_touchdown_rel_speed_mps']} / {s['mean_touchdown_tangential_speed_mps']} | - |",
         f"| pad prediction error at 1 s, cm | {s['mean_prediction_error_cm']} | {PAPER['prediction_error_cm']} |",
         f"| control cycle median / worst p99, ms | {s['cycle_ms_median']} / {s['cycle_ms_p99_max']} | {PAPER['latency_ms']} (latency, Orin NX) |",
-        f"| 30 s trial wall time, s (with 300 s deck warm-up / without) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['without_warmup']} | - |",
+        f"| one trial's wall time, s: whole / closed-loop flight alone ({result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",
     ]

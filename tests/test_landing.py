@@ -156,3 +156,13 @@ def test_land_cli_bad_input_is_one_line(capsys, argv, word):
 def test_trial_config_is_validated():
     with pytest.raises(InputError, match="max_flight_s"):
         TrialConfig(PAPER, 1, max_flight_s=5000.0)
+
+
+def test_bench_cli_times_every_module_in_a_fresh_process(capsys):
+    assert main(["bench", "--flight", "2", "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    for name in ("predict", "estimate", "plan", "mpc", "control", "cycle"):
+        assert 0.0 < row[name]["median"] <= row[name]["p99"]
+    parts = sum(row[name]["median"] for name in ("predict", "estimate", "plan", "mpc", "control"))
+    assert row["cycle"]["median"] == pytest.approx(parts, rel=0.5)  # medians do not add exactly
+    assert row["peak_rss_mb"] > 50.0  # the child's own memory, not zero

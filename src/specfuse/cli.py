@@ -321,6 +321,31 @@ def _campaign_table(rows: list[dict], summary: dict) -> None:
 
 
 @app.command()
+def bench(
+    scenario: ScenarioOpt = "paper-sim",
+    seed: SeedOpt = 1,
+    flight: Annotated[float, typer.Option(help="Flight time of the timed trial, s.")] = 30.0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Time the onboard loop in a fresh process: median and p99 ms per module, and peak memory."""
+    from specfuse.sim.timing import onboard_timing
+
+    config = _trial_config(scenario, "specfuse", seed, flight, 0.0, 1.0, 0.0, 0.0)
+    result = {"scenario": config.scenario.name, "seed": seed, **onboard_timing(config)}
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    table = Table(title=f"onboard loop: {result['scenario']}, seed {seed} (ms)")
+    for col in ("module", "median", "p99"):
+        table.add_column(col, justify="right")
+    for name, v in result.items():
+        if isinstance(v, dict):
+            table.add_row(name, _fmt(v["median"]), _fmt(v["p99"]))
+    Console(width=100).print(table)
+    typer.echo(f"peak RSS {result['peak_rss_mb']} MB; trial wall time {result['wall_s']} s")
+
+
+@app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="Folder for the figures.")] = Path("out"),
     seeds: Annotated[str, typer.Option(help="Seeds of the landing campaign.")] = "1-6",

@@ -6,8 +6,9 @@ plus an offset that each phase moves toward its own target at a limited speed:
     p_ref(tau) = pad_xy(tau) + o_xy(tau),   z_ref(tau) = base_z(tau) + h(tau)
 
 * ``o_xy`` is the horizontal offset from the pad: the start offset shrinking along a straight
-  line at ``approach_speed_mps`` during ``approach``, zero afterwards (the planner issue
-  replaces this straight line with HPO-RRT*).
+  line at ``approach_speed_mps`` during ``approach``, flown level at the start height (never
+  below ``hold_height_m``) so the heaving deck cannot rise into the path; zero afterwards,
+  when ``track`` lowers to the hold height (the planner issue replaces this with HPO-RRT*).
 * ``h`` is the height of the CG above ``base_z``: ``hold_height_m`` in ``track``,
   ``final_height_m`` in ``descend``, below the deck by ``touchdown_overshoot_m`` (so contact
   surely happens) in ``touchdown``, ``hover_height_m`` and ``wave_off_height_m`` in those phases.
@@ -107,6 +108,20 @@ def _toward(value: np.ndarray, target: np.ndarray, step: np.ndarray) -> np.ndarr
     return value + frac * delta
 
 
+def _trapezoid_speed(speed: float, dist: float, v_max: float, accel: float, dt: float) -> float:
+    """Next speed of a trapezoidal profile: speed up at ``accel`` to ``v_max``, slow down to stop at ``dist``."""
+    return max(0.0, min(v_max, speed + accel * dt, math.sqrt(2.0 * accel * max(dist, 0.0))))
+
+
+def _trapezoid_travel(speed: float, dist: float, v_max: float, accel: float, steps: np.ndarray) -> np.ndarray:
+    """Distance covered after each of the ``steps`` (s) along the same profile, starting at 0."""
+    out = np.zeros(steps.size + 1)
+    for k, dt in enumerate(steps.tolist()):
+        speed = _trapezoid_speed(speed, dist - out[k], v_max, accel, dt)
+        out[k + 1] = min(out[k] + speed * dt, dist)
+    return out
+
+
 class Guidance:
     """Stateful reference generator: the offset, height and heave blend carry from cycle to cycle.
 
@@ -129,6 +144,7 @@ class Guidance:
         rel = np.asarray(uav_position_m, float) - pad.mean_position_m[0]
         self._offset_xy = rel[:2].copy()
         self._height = float(rel[2])
+        self._start_height = max(self._height, self.config.hold_height_m)
         self._blend = 0.0
         self._speed = 0.0
         self._t_last = float(pad.times_s[0])
@@ -137,7 +153,7 @@ class Guidance:
         """(height target m, height speed m/s, blend target) for a phase."""
         c = self.config
         if phase is Phase.APPROACH:
-            return c.hold_height_m, c.approach_speed_mps, 0.0
+            return self._start_height, c.approach_speed_mps, 0.0
         if phase is Phase.TRACK:
             return c.hold_height_m, c.climb_speed_mps, 0.0
         if phase is Phase.DESCEND:
@@ -159,16 +175,15 @@ class Guidance:
         h_target, h_speed, b_target = self._targets(phase)
         v_max = c.approach_speed_mps if phase is Phase.APPROACH else c.climb_speed_mps
         # Advance the carried state to now, then extrapolate it along the horizon by the same rule;
-        # the horizontal offset's speed ramps up at approach_accel_mps2 from rest.
-        v0 = self._speed
-        self._speed = min(v_max, v0 + c.approach_accel_mps2 * dt_now)
-        self._offset_xy = _toward(self._offset_xy, np.zeros(2), np.array(0.5 * (v0 + self._speed) * dt_now))
+        # the horizontal offset follows a trapezoidal speed profile (approach_accel_mps2, v_max).
+        a = c.approach_accel_mps2
+        dist = float(np.linalg.norm(self._offset_xy))
+        self._speed = _trapezoid_speed(self._speed, dist, v_max, a, dt_now)
+        self._offset_xy = _toward(self._offset_xy, np.zeros(2), np.array(self._speed * dt_now))
         self._height = float(_toward(np.array([self._height]), np.array([h_target]), np.array(h_speed * dt_now))[0])
         self._blend += float(np.clip(b_target - self._blend, -dt_now / c.blend_time_s, dt_now / c.blend_time_s))
         self._t_last = float(t[0])
-        ramp_end = max(v_max - self._speed, 0.0) / c.approach_accel_mps2
-        ramping = np.minimum(tau, ramp_end)
-        travel = self._speed * ramping + 0.5 * c.approach_accel_mps2 * ramping**2 + v_max * (tau - ramping)
+        travel = _trapezoid_travel(self._speed, float(np.linalg.norm(self._offset_xy)), v_max, a, np.diff(tau))
         offset = _toward(np.broadcast_to(self._offset_xy, (t.size, 2)), np.zeros(2), travel)
         height = _toward(np.full((t.size, 1), self._height), np.array([h_target]), h_speed * tau)[:, 0]
         ramp = tau / c.blend_time_s
@@ -197,9 +212,9 @@ class Guidance:
         return self._height
 
     def at_hold_point(self, uav_position_m: np.ndarray, pad: PadOutlook) -> bool:
-        """Within ``hold_tolerance_m`` of the point ``hold_height_m`` above the mean pad."""
-        goal = pad.mean_position_m[0] + np.array([0.0, 0.0, self.config.hold_height_m])
-        return bool(np.linalg.norm(np.asarray(uav_position_m) - goal) <= self.config.hold_tolerance_m)
+        """Horizontally within ``hold_tolerance_m`` of the mean pad (the approach is flown level)."""
+        offset = np.asarray(uav_position_m)[:2] - pad.mean_position_m[0, :2]
+        return bool(np.linalg.norm(offset) <= self.config.hold_tolerance_m)
 
     def at_final_height(self, uav_position_m: np.ndarray, pad: PadOutlook) -> bool:
         """The reference has reached the final height and the UAV is within ``final_tolerance_m`` of it."""

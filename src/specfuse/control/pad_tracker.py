@@ -36,7 +36,11 @@ class TrackerConfig:
     Attributes
     ----------
     rate_noise : random-walk intensity of the error rate, m/s^2 / sqrt(Hz).
-    fix_noise_m : standard deviation of one fix, m (tag noise plus the UAV estimate's).
+    fix_noise_m : standard deviation of one fix at zero range, m (tag noise plus the UAV estimate's).
+    fix_noise_slope_1pm : growth of that standard deviation with the square of the range, 1/m
+        (a fiducial's pose error grows with range squared).
+    max_rejects : after this many fixes rejected in a row the filter restarts from the next one
+        (it, not the camera, is then the one that is wrong).
     drift_time_s : ``T``, how long a rate error keeps growing into the forecast, s.
     gate_m : a fix whose innovation exceeds this (after the first few) is rejected, m.
     history_s : how long predicted pad positions are kept for delayed fixes, s.
@@ -44,6 +48,8 @@ class TrackerConfig:
 
     rate_noise: float = 0.6
     fix_noise_m: float = 0.01
+    fix_noise_slope_1pm: float = 0.002
+    max_rejects: float = 10
     drift_time_s: float = 0.5
     gate_m: float = 0.5
     history_s: float = 1.0
@@ -52,6 +58,11 @@ class TrackerConfig:
         for name, value in self.__dict__.items():
             if not (math.isfinite(value) and value > 0):
                 raise InputError(f"pad tracker: {name}={value!r} is invalid; it must be finite and > 0")
+
+
+_RATE_PRIOR_VAR = 0.04
+"""Prior variance of the forecast's error rate at a (re)start, (m/s)^2: wave-frequency errors of
+the forecast are a few cm at ~1 rad/s, so rates of ~0.2 m/s."""
 
 
 class PadTracker:
@@ -63,7 +74,7 @@ class PadTracker:
     def __init__(self, camera_offset_body_m: np.ndarray, config: TrackerConfig = TrackerConfig()) -> None:
         self.config = config
         self._camera = np.asarray(camera_offset_body_m, float).reshape(3)
-        self._q, self._r, self._drift = config.rate_noise**2, config.fix_noise_m**2, config.drift_time_s
+        self._q, self._drift = config.rate_noise**2, config.drift_time_s
         self._gate = config.gate_m
         self._history: deque[tuple[float, np.ndarray]] = deque()
         self._history_s = config.history_s
@@ -73,6 +84,7 @@ class PadTracker:
         self.last_relative_m: np.ndarray | None = None
         self.fixes = 0
         self.rejected = 0
+        self._rejects_in_row = 0
 
     def record(self, t_s: float, predicted_pad_m: np.ndarray) -> None:
         """This cycle's predicted pad position (without the correction), kept for delayed fixes."""
@@ -89,14 +101,16 @@ class PadTracker:
                 break
         return best if best is not None else (self._history[0][1] if self._history else None)
 
-    def _propagate(self, dt: float) -> None:
-        self._x[:, 0] += dt * self._x[:, 1]
+    def _propagated(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """State and covariance ``dt`` after the last fix (nothing is changed)."""
+        x = self._x.copy()
+        x[:, 0] += dt * x[:, 1]
         p00, p01, _, p11 = self._p
         q = self._q
         p00 = p00 + 2.0 * dt * p01 + dt * dt * p11 + q * dt**3 / 3.0
         p01 = p01 + dt * p11 + q * dt * dt / 2.0
         p11 = p11 + q * dt
-        self._p = np.array([p00, p01, p01, p11])
+        return x, np.array([p00, p01, p01, p11])
 
     def update(self, tag: TagSample, uav: UavEstimate) -> bool:
         """Apply one fix, with the UAV estimate at its capture time; False if it was rejected."""
@@ -105,22 +119,28 @@ class PadTracker:
             return False
         relative = rotation_matrix(uav.quaternion) @ (self._camera + tag.tag_in_camera_m)
         error = uav.position_m + relative - predicted
-        if self.fixes == 0:
+        c = self.config
+        r = (c.fix_noise_m + c.fix_noise_slope_1pm * tag.range_m**2) ** 2
+        if self.fixes == 0 or self._rejects_in_row >= c.max_rejects:
             self._x[:, 0], self._x[:, 1] = error, 0.0
-            self._p = np.array([self._r, 0.0, 0.0, 0.25])
+            self._p = np.array([r, 0.0, 0.0, _RATE_PRIOR_VAR])
+            self._rejects_in_row = 0
         else:
             dt = min(max(tag.t_measured_s - self.last_fix_s, 0.0), 2.0)
-            self._propagate(dt)
-            innovation = error - self._x[:, 0]
-            if self.fixes >= 3 and float(np.linalg.norm(innovation)) > self._gate:
+            x, p = self._propagated(dt)
+            innovation = error - x[:, 0]
+            if float(np.linalg.norm(innovation)) > self._gate + 3.0 * math.sqrt(p[0] + r):
                 self.rejected += 1
+                self._rejects_in_row += 1
                 return False
-            p00, p01, _, p11 = self._p
-            s = p00 + self._r
+            p00, p01, _, p11 = p
+            s = p00 + r
             k0, k1 = p00 / s, p01 / s
-            self._x[:, 0] += k0 * innovation
-            self._x[:, 1] += k1 * innovation
+            x[:, 0] += k0 * innovation
+            x[:, 1] += k1 * innovation
+            self._x = x
             self._p = np.array([(1 - k0) * p00, (1 - k0) * p01, (1 - k0) * p01, p11 - k1 * p01])
+            self._rejects_in_row = 0
         self.fixes += 1
         self.last_fix_s = tag.t_measured_s
         self.last_relative_m = relative

@@ -18,8 +18,9 @@ Rules, checked every cycle in this order (the first that fires wins):
 3. ``p_conf`` under ``p_conf_min`` (0.80) -> ``hover``; back to ``track`` after ``recover_s`` of
    confidence above the threshold.
 4. In ``track``, ``descend`` and ``touchdown``: deck inclination (measured now, or the largest
-   predicted before the touchdown could happen) over ``inclination_max_rad`` (35 deg), the tag
-   unseen for ``tag_lost_s``, or thrust saturated for ``saturation_s`` -> ``wave_off``.
+   predicted before the touchdown could happen) over ``inclination_max_rad`` (35 deg) -> ``wave_off``;
+   in ``descend`` and ``touchdown`` (close to the deck) also the tag unseen for ``tag_lost_s`` or
+   thrust saturated for ``saturation_s``.
 5. ``wave_off`` lasts at least ``wave_off_hold_s`` and until its cause has cleared for
    ``recover_s``; then ``track`` again, up to ``max_wave_offs`` times, after which ``hover`` for good.
 6. Progress: ``approach`` -> ``track`` at the hold point; ``track`` -> ``descend`` when the tag
@@ -215,7 +216,7 @@ class Supervisor:
         incl = max(x.inclination_now_rad, x.inclination_ahead_rad)
         if incl > c.inclination_max_rad:
             return f"deck inclination {math.degrees(incl):.1f} deg > {math.degrees(c.inclination_max_rad):.0f} deg"
-        if saturated:
+        if saturated and self.phase in _CLOSE_PHASES:
             return f"thrust saturated for {c.saturation_s:g} s"
         if not ignore_tag and self.phase in _CLOSE_PHASES and x.tag_age_s > c.tag_lost_s:
             return f"tag lost for {x.tag_age_s:.1f} s"

@@ -90,6 +90,7 @@ class TrialResult:
     events: tuple[dict, ...]
     cycle_ms: dict[str, dict[str, float]]
     wall_s: float
+    warmup_wall_s: float
     log: TrialLog
 
     @property
@@ -119,6 +120,7 @@ class TrialResult:
             "module_ms": {k: v for k, v in self.cycle_ms.items() if k != "cycle"},
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
             "wall_s": round(self.wall_s, 3),
+            "flight_wall_s": round(self.wall_s - self.warmup_wall_s, 3),
         }
 
 
@@ -151,6 +153,7 @@ def run_trial(config: TrialConfig) -> TrialResult:
     k_deck = int(np.searchsorted(arrive, t_start, side="right"))
     for i in range(k_deck):
         stack.feed_deck(float(deck.t[i]), deck.values[i])
+    warmup_wall = time.perf_counter() - wall0
 
     grid = t_start + np.arange(steps + 1) * dt
     pad_truth = world.pad(grid)
@@ -261,6 +264,7 @@ def run_trial(config: TrialConfig) -> TrialResult:
         events=tuple(e.to_dict() for e in stack.supervisor.events),
         cycle_ms=summary,
         wall_s=time.perf_counter() - wall0,
+        warmup_wall_s=warmup_wall,
         log=log,
     )
 

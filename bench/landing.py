@@ -20,6 +20,7 @@ import platform  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from specfuse.control.stack import StackConfig  # noqa: E402
 from specfuse.predict.benchmark import parse_seeds  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
 from specfuse.sim.campaign import run_campaign, summarise  # noqa: E402
@@ -34,9 +35,11 @@ def main() -> None:
     ap.add_argument("--seeds", default="1-50")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--max-time", type=float, default=60.0)
+    ap.add_argument("--no-planner", action="store_true", help="Approach by the level straight line instead of HPO-RRT*.")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
-    base = TrialConfig(load_scenario("paper-sim"), seeds[0], max_flight_s=args.max_time)
+    stack = StackConfig(planner=not args.no_planner)
+    base = TrialConfig(load_scenario("paper-sim"), seeds[0], stack=stack, max_flight_s=args.max_time)
     t0 = time.perf_counter()
     rows = run_campaign(base, seeds, workers=args.workers, out=HERE / "landing.jsonl")  # resumable
     campaign_s = time.perf_counter() - t0

@@ -222,7 +222,7 @@ MethodOpt = Annotated[str, typer.Option(help="Deck predictor of the stack: specf
 
 
 def _trial_config(scenario: str, method: str, seed: int, max_time: float, gust: float, battery_soc: float,
-                  tag_loss: float, deck_list: float):  # fmt: skip
+                  tag_loss: float, deck_list: float, planner: bool = True):  # fmt: skip
     """A TrialConfig from CLI options (degrees converted here)."""
     from specfuse.control.stack import StackConfig
     from specfuse.predict.methods import METHODS
@@ -234,7 +234,8 @@ def _trial_config(scenario: str, method: str, seed: int, max_time: float, gust: 
     if not max_time > 0:
         raise InputError(f"--max-time {max_time:g} must be positive")
     faults = Faults(gust_peak_mps=gust, battery_soc=battery_soc, tag_loss_s=tag_loss, deck_list_rad=np.radians(deck_list))
-    return TrialConfig(load_scenario(scenario), seed, StackConfig(method=method), faults=faults, max_flight_s=max_time)
+    stack = StackConfig(method=method, planner=planner)
+    return TrialConfig(load_scenario(scenario), seed, stack, faults=faults, max_flight_s=max_time)
 
 
 MaxTimeOpt = Annotated[float, typer.Option(help="Longest flight before the trial is called off, s.")]
@@ -242,6 +243,7 @@ GustOpt = Annotated[float, typer.Option(help="Fault: a 1-cosine gust of this pea
 SocOpt = Annotated[float, typer.Option(help="Fault: battery state of charge at take-off (0-1].")]
 TagLossOpt = Annotated[float, typer.Option(help="Fault: the camera sees nothing for this long (s) from the descent.")]
 ListOpt = Annotated[float, typer.Option(help="Fault: the deck takes on this list (deg), ramped in from 3 s.")]
+PlannerOpt = Annotated[bool, typer.Option("--planner/--no-planner", help="Approach by HPO-RRT* (default) or a level straight line.")]
 
 
 @app.command()
@@ -256,11 +258,12 @@ def land(
     battery_soc: SocOpt = 1.0,
     tag_loss: TagLossOpt = 0.0,
     deck_list: ListOpt = 0.0,
+    planner: PlannerOpt = True,
 ) -> None:
     """Fly one landing trial in closed loop and report the touchdown, fail-safe events and timing."""
     from specfuse.sim.trial import run_trial
 
-    result = run_trial(_trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list))
+    result = run_trial(_trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list, planner))
     if plot is not None:
         from specfuse.plots import plot_landing
 
@@ -285,6 +288,7 @@ def campaign(
     out: Annotated[Optional[Path], typer.Option(help="JSON-lines results file; seeds already in it are skipped.")] = None,
     as_json: JsonOpt = False,
     max_time: MaxTimeOpt = 60.0,
+    planner: PlannerOpt = True,
 ) -> None:
     """Many seeded landing trials: a table per trial and the campaign's summary."""
     from specfuse.predict.benchmark import parse_seeds
@@ -294,7 +298,7 @@ def campaign(
         seed_list = parse_seeds(seeds)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0)
+    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0, planner)
     rows = run_campaign(base, seed_list, workers or None, out)
     summary = {"scenario": base.scenario.name, "method": method, **summarise(rows)}
     if as_json:
@@ -353,9 +357,10 @@ def demo(
     """The main job on the embedded defaults: a short landing campaign on paper-sim, with figures."""
     out.mkdir(parents=True, exist_ok=True)
     sea(scenario="paper-sim", duration=300.0, seed=1, as_json=False, plot=out / "sea.png", export=None)
-    campaign(scenario="paper-sim", method="specfuse", seeds=seeds, workers=0, out=None, as_json=False, max_time=60.0)
-    land(scenario="paper-sim", method="specfuse", seed=1, as_json=False, plot=out / "landing.png", max_time=60.0,
-         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0)  # fmt: skip
+    campaign(scenario="paper-sim", method="specfuse", seeds=seeds, workers=0, out=None, as_json=False, max_time=60.0,
+             planner=True)  # fmt: skip
+    land(scenario="paper-sim", method="specfuse", seed=5, as_json=False, plot=out / "landing.png", max_time=60.0,
+         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=True)  # fmt: skip
     typer.echo(f"figures written to {out / 'sea.png'} and {out / 'landing.png'}")
 
 

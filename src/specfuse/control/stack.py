@@ -27,10 +27,11 @@ import numpy as np
 
 from specfuse.control.attitude import AttitudeGains, GeometricController
 from specfuse.control.estimator import EstimatorConfig, UavEstimator
-from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook
+from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook, Reference
 from specfuse.control.mpc import MpcConfig, TrackingMpc
 from specfuse.control.pad_tracker import PadTracker, TrackerConfig
 from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
+from specfuse.plan import FlightLimits, Goal, Planner, PlannerConfig, RrtConfig, ThreatMap, VesselGeometry
 from specfuse.predict.base import NotReadyError
 from specfuse.predict.deck import DeckGeometry, DeckPredictor
 from specfuse.predict.methods import method_factory
@@ -66,6 +67,10 @@ class StackConfig:
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    planner: bool = True
+    planner_horizon_s: float = 15.0
+    planner_seed: int = 0
+    planner_iterations: int = 200
     attitude: AttitudeGains = field(default_factory=AttitudeGains)
 
 
@@ -111,6 +116,20 @@ class OnboardStack:
         self.guidance = Guidance(config.guidance, gear)
         self.mpc = TrackingMpc(config.mpc)
         self.controller = GeometricController(quad, config.attitude)
+        self.planner = None
+        if config.planner:
+            # Iteration limits, not wall-clock budgets: a simulated trial must not depend on the machine's load.
+            plan_config = PlannerConfig(
+                rrt=RrtConfig(time_budget_s=math.inf, max_iterations=config.planner_iterations),
+                limits=FlightLimits.from_quadrotor(quad.params),
+                time_budget_s=math.inf,
+                replan_search_budget_s=math.inf,
+            )
+            self.planner = Planner(plan_config, np.random.default_rng(config.planner_seed))
+        self._vessel = VesselGeometry.usv55(tuple(float(v) for v in geometry.pad_offset_m))
+        self._plan = None
+        self._next_plan_s = -np.inf
+        self.plan_events: list[tuple[float, str]] = []
         n = config.mpc.horizon
         self._grid = np.arange(n + 2) * config.mpc.dt_s
         self._score_index = n + 2
@@ -153,8 +172,13 @@ class OnboardStack:
         pad = self._corrected(t_s, pad)
         d, a = self.config.actuation_delay_s, self._accel_prev
         state = np.concatenate([est.position_m + est.velocity_mps * d + 0.5 * a * d * d, est.velocity_mps + a * d])
+        was = self.supervisor.phase
         phase = self._supervise(t_s, pad, state[:3], rotation_matrix(est.quaternion)[:, 2], battery_v)
+        if was is Phase.APPROACH and phase is not Phase.APPROACH:
+            self.guidance.start(state[:3], pad)  # the guidance takes over from wherever the plan left the UAV
         ref = self.guidance.reference(phase, pad, self.config.mpc.horizon)
+        if phase is Phase.APPROACH and self.planner is not None:
+            ref = self._planned(t_s, pad, state, ref)
         t3 = clock()
         sol = self.mpc.solve(state, self._accel_prev, ref.state, ref.accel_mps2, ref.z_min_m)
         t4 = clock()
@@ -193,6 +217,37 @@ class OnboardStack:
         incl = np.arccos(np.clip(normal[:, 2], -1.0, 1.0))
         p_conf = self.predictor.p_conf(t_s)
         return PadOutlook(ahead, pos, vel, acc, mean[1:-1], normal, incl, f.pad_std[1:-1], float(att[0, 2]), p_conf)
+
+    def _planned(self, t_s: float, pad: PadOutlook, state: np.ndarray, ref: Reference) -> Reference:
+        """The approach reference from the HPO-RRT* planner, replanned every ``replan_period_s``.
+
+        The goal is the hold point above the pad on the mean track; the threat map is the
+        forecast deck with its fixtures. Until a plan verifies (or when the planner can only
+        offer a braking trajectory) the guidance's level straight-line profile stands.
+        """
+        assert self.planner is not None
+        if t_s >= self._next_plan_s and self.predictor.ready:
+            self._next_plan_s = t_s + self.planner.config.replan_period_s
+            times = t_s + np.arange(0.0, self.config.planner_horizon_s + 1e-9, 0.1)
+            threats = ThreatMap.from_deck_forecast(self.predictor.forecast(times), self._vessel)
+            hold = self.guidance.config.hold_height_m
+            mean = self.predictor.mean_pad
+            goal = Goal(lambda t: mean(np.atleast_1d(t)) + [0.0, 0.0, hold], 0.3, t_s + 1.0, times[-1])
+            t_plan = float(pad.times_s[0])
+            if self._plan is None:
+                result = self.planner.plan(t_plan, state[:3], state[3:], threats, goal, acceleration=self._accel_prev,
+                                           yaw_rad=pad.heading_rad)  # fmt: skip
+            else:
+                result = self.planner.replan(t_plan, state[:3], state[3:], threats, goal, acceleration=self._accel_prev,
+                                             yaw_rad=pad.heading_rad)  # fmt: skip
+            if result.status in ("planned", "replanned", "kept"):
+                self._plan = result.trajectory
+            if not self.plan_events or self.plan_events[-1][1] != result.status:
+                self.plan_events.append((t_s, result.status))
+        if self._plan is None:
+            return ref
+        p, v, a, _ = self._plan.sample(pad.times_s[: ref.state.shape[0]])
+        return Reference(np.hstack([p, v]), a[:-1], ref.z_min_m, ref.yaw_rad, None)
 
     def _corrected(self, t_s: float, pad: PadOutlook) -> PadOutlook:
         """The outlook with the tag tracker's correction added (the pad in the UAV's own frame)."""

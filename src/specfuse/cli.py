@@ -334,6 +334,8 @@ def bench(
     """Time the onboard loop in a fresh process: median and p99 ms per module, and peak memory."""
     from specfuse.sim.timing import onboard_timing
 
+    if not flight > 0:
+        raise InputError(f"--flight {flight:g} must be positive")
     config = _trial_config(scenario, "specfuse", seed, flight, 0.0, 1.0, 0.0, 0.0)
     result = {"scenario": config.scenario.name, "seed": seed, **onboard_timing(config)}
     if as_json:

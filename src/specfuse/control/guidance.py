@@ -18,11 +18,13 @@ plus an offset that each phase moves toward its own target at a limited speed:
 
 The velocity and acceleration references follow by differentiating along the horizon.
 A calm touchdown moment: the descent from the final height takes ``T_d``; the window is calm
-when, at ``t + T_d``, the predicted angle between the deck normal and the UAV's thrust axis,
-and the pad acceleration are both small and no moment within
-``calm_lookahead_s`` after it is clearly calmer. With ``p_conf`` below ``timing_p_conf`` the
-forecast is not trusted for timing and the deck attitude now decides instead. In the last ``align_clearance_m`` the thrust axis is kept within
-``align_angle_rad`` of the predicted deck normal, so the UAV meets the deck square to it.
+when, at ``t + T_d``, the predicted angle between the deck normal and the UAV's thrust axis
+and the pad acceleration are both small and no moment within ``calm_lookahead_s`` after it is
+clearly calmer. With ``p_conf`` below ``timing_p_conf`` the forecast is not trusted for timing
+and the deck attitude now decides instead. In the last ``align_clearance_m`` the thrust axis
+is kept inside a cone about the predicted deck normal that narrows from
+``align_start_angle_rad`` to ``align_angle_rad`` at contact, so the UAV meets the deck nearly
+square to it while giving up its lean into the wind gradually (the drift that costs is small).
 """
 
 from __future__ import annotations
@@ -56,8 +58,9 @@ class GuidanceConfig:
     calm_accel_mps2: float = 2.0
     calm_lookahead_s: float = 0.35
     timing_p_conf: float = 0.9
-    align_clearance_m: float = 0.08
-    align_angle_rad: float = math.radians(7.0)
+    align_clearance_m: float = 0.12
+    align_angle_rad: float = math.radians(6.0)
+    align_start_angle_rad: float = math.radians(10.0)
     hold_tolerance_m: float = 0.3
     final_tolerance_m: float = 0.04
 
@@ -202,8 +205,11 @@ class Guidance:
         if phase is Phase.TOUCHDOWN:
             z_min = np.full(t.size, -np.inf)
         limit = None
-        if phase is Phase.TOUCHDOWN and self._height - self.gear_height_m < c.align_clearance_m:
-            limit = (pad.normal[min(2, t.size - 1)], c.align_angle_rad)
+        clearance = self._height - self.gear_height_m
+        if phase is Phase.TOUCHDOWN and clearance < c.align_clearance_m:
+            # The cone narrows linearly to align_angle_rad at contact from align_start_angle_rad.
+            frac = max(clearance, 0.0) / c.align_clearance_m
+            limit = (pad.normal[min(2, t.size - 1)], c.align_angle_rad + frac * (c.align_start_angle_rad - c.align_angle_rad))
         return Reference(np.hstack([ref_p, ref_v]), acc[:-1], z_min, pad.heading_rad, limit)
 
     @property

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from specfuse.control.supervisor import Phase
-from specfuse.errors import InputError
+from specfuse.errors import require_positive_fields
 
 
 @dataclass(frozen=True)
@@ -65,9 +65,7 @@ class GuidanceConfig:
     final_tolerance_m: float = 0.04
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"guidance: {name}={value!r} is invalid; it must be finite and > 0")
+        require_positive_fields(self, "guidance")
 
 
 @dataclass(frozen=True)
@@ -211,11 +209,6 @@ class Guidance:
             frac = max(clearance, 0.0) / c.align_clearance_m
             limit = (pad.normal[min(2, t.size - 1)], c.align_angle_rad + frac * (c.align_start_angle_rad - c.align_angle_rad))
         return Reference(np.hstack([ref_p, ref_v]), acc[:-1], z_min, pad.heading_rad, limit)
-
-    @property
-    def height_m(self) -> float:
-        """The CG height above the pad the reference is at now, m."""
-        return self._height
 
     def at_hold_point(self, uav_position_m: np.ndarray, pad: PadOutlook) -> bool:
         """Horizontally within ``hold_tolerance_m`` of the mean pad (the approach is flown level)."""

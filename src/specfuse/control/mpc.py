@@ -102,10 +102,6 @@ class MpcConfig:
         Weights on the input increment ``du_k = u_k - u_{k-1}`` (``R`` in the paper), (s^2/m)^2; > 0.
     r_input : float
         Weight on ``u_k - u_ref,k`` (regularisation toward the reference acceleration), (s^2/m)^2.
-    weight_decay_s : float or None
-        If set, stage ``k``'s tracking weights (and the terminal weight, at ``k = N``) are scaled by
-        ``exp(-k dt / weight_decay_s)``: a reference that is a forecast grows less certain with
-        the horizon, and the plan should lean on its near part. None: equal weights.
     terminal_from_riccati : bool
         Terminal weight from the discrete algebraic Riccati equation of the input-augmented system
         (on ``[x_N, u_{N-1}]``, see the module docstring); if False, ``Q`` on ``x_N``.
@@ -150,14 +146,11 @@ class MpcConfig:
     max_iter: int = 4000
     check_termination: int = 10
     solve_period_s: float | None = None
-    weight_decay_s: float | None = None
 
     def __post_init__(self) -> None:
         def bad(name: str, rule: str) -> InputError:
             return InputError(f"mpc: {name}={getattr(self, name)!r} is invalid; it must be {rule}")
 
-        if self.weight_decay_s is not None and not (math.isfinite(self.weight_decay_s) and self.weight_decay_s > 0):
-            raise bad("weight_decay_s", "None or finite and > 0")
 
         def triple(name: str, ok, rule: str) -> np.ndarray:
             value = getattr(self, name)
@@ -288,11 +281,10 @@ class TrackingMpc:
         self._isv = self._iu + NU * n
         self._isz = self._isv + NU * n
         nvar = self._isz + n
-        decay = np.ones(n + 1) if cfg.weight_decay_s is None else np.exp(-np.arange(n + 1) * cfg.dt_s / cfg.weight_decay_s)
-        q_stage = decay[:n, None] * np.concatenate((cfg.q_position, cfg.q_velocity))  # (n, 6)
+        q_stage = np.tile(np.concatenate((cfg.q_position, cfg.q_velocity)), (n, 1))  # (n, 6)
         r_inc = np.asarray(cfg.r_increment, dtype=float)
         self._q_stage, self._r_inc = q_stage, r_inc
-        self._p_term = decay[n] * terminal_weight(cfg)
+        self._p_term = terminal_weight(cfg)
 
         # Hessian H of J = z'Hz + f'z (OSQP takes P = 2H). The increments are L u - [u_prev, 0..] with
         # L = I - (shift by one step), so their weight is kron(L'L, R); the terminal weight couples

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from specfuse.control.estimator import UavEstimate
-from specfuse.errors import InputError
+from specfuse.errors import require_positive_fields
 from specfuse.vehicle.quadrotor import rotation_matrix
 from specfuse.vehicle.sensors import TagSample
 
@@ -55,9 +55,7 @@ class TrackerConfig:
     history_s: float = 1.0
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"pad tracker: {name}={value!r} is invalid; it must be finite and > 0")
+        require_positive_fields(self, "pad tracker")
 
 
 _RATE_PRIOR_VAR = 0.04
@@ -81,7 +79,6 @@ class PadTracker:
         self._x = np.zeros((3, 2))  # per axis: error, error rate
         self._p = np.array([1.0, 0.0, 0.0, 0.25])  # shared covariance (all axes alike): p00, p01, p10, p11
         self.last_fix_s = -math.inf
-        self.last_relative_m: np.ndarray | None = None
         self.fixes = 0
         self.rejected = 0
         self._rejects_in_row = 0
@@ -143,7 +140,6 @@ class PadTracker:
             self._rejects_in_row = 0
         self.fixes += 1
         self.last_fix_s = tag.t_measured_s
-        self.last_relative_m = relative
         return True
 
     def correction(self, now_s: float, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

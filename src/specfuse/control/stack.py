@@ -129,7 +129,6 @@ class OnboardStack:
         self._vessel = VesselGeometry.usv55(tuple(float(v) for v in geometry.pad_offset_m))
         self._plan = None
         self._next_plan_s = -np.inf
-        self.plan_events: list[tuple[float, str]] = []
         n = config.mpc.horizon
         self._grid = np.arange(n + 2) * config.mpc.dt_s
         self._score_index = n + 2
@@ -242,8 +241,6 @@ class OnboardStack:
                                              yaw_rad=pad.heading_rad)  # fmt: skip
             if result.status in ("planned", "replanned", "kept"):
                 self._plan = result.trajectory
-            if not self.plan_events or self.plan_events[-1][1] != result.status:
-                self.plan_events.append((t_s, result.status))
         if self._plan is None:
             return ref
         p, v, a, _ = self._plan.sample(pad.times_s[: ref.state.shape[0]])

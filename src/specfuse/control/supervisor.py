@@ -39,7 +39,7 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
-from specfuse.errors import InputError
+from specfuse.errors import InputError, require_positive_fields
 
 
 class Phase(str, Enum):
@@ -79,9 +79,7 @@ class SupervisorConfig:
     tag_fresh_s: float = 0.3
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"supervisor: {name}={value!r} is invalid; it must be finite and > 0")
+        require_positive_fields(self, "supervisor")
         if self.p_conf_min >= 1.0:
             raise InputError(f"supervisor: p_conf_min={self.p_conf_min!r} is invalid; it must be < 1")
 

@@ -27,25 +27,19 @@ def _one(config: TrialConfig) -> dict:
 
 def done_seeds(path: Path) -> set[int]:
     """Seeds already in a results file (a truncated last line, from a killed run, is ignored)."""
-    seeds = set()
-    if not path.exists():
-        return seeds
-    for line in path.read_text().splitlines():
-        try:
-            seeds.add(int(json.loads(line)["seed"]))
-        except (ValueError, KeyError, TypeError):
-            continue
-    return seeds
+    return {int(r["seed"]) for r in read_results(path)} if path.exists() else set()
 
 
 def read_results(path: Path) -> list[dict]:
-    """Every complete result line of a results file."""
+    """Every complete result line of a results file (a line cut short by a killed run is skipped)."""
     rows = []
     for line in path.read_text().splitlines():
         try:
-            rows.append(json.loads(line))
+            row = json.loads(line)
         except ValueError:
             continue
+        if isinstance(row, dict) and "seed" in row:
+            rows.append(row)
     return rows
 
 
@@ -64,8 +58,7 @@ def run_campaign(
     if not seeds:
         raise InputError("campaign: no seeds given")
     previous = read_results(out) if out is not None and out.exists() else []
-    have = {int(r["seed"]) for r in previous}
-    todo = [s for s in seeds if s not in have]
+    todo = [s for s in seeds if s not in {int(r["seed"]) for r in previous}]
     results = {int(r["seed"]): r for r in previous if int(r["seed"]) in seeds}
     workers = workers or min(len(todo), os.cpu_count() or 1) or 1
     sink = out.open("a") if out is not None else None

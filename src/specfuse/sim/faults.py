@@ -57,10 +57,6 @@ class Faults:
         if not (math.isfinite(self.deck_list_rad) and abs(self.deck_list_rad) < math.pi / 2):
             raise InputError(f"faults: deck_list_rad={self.deck_list_rad!r} is invalid; it must be within +-90 deg")
 
-    @property
-    def any(self) -> bool:
-        return bool(self.gust_peak_mps or self.battery_soc < 1.0 or self.tag_loss_s or self.deck_list_rad)
-
 
 class ListingVessel(Vessel):
     """A vessel whose roll gains a smooth ramp ``list * s((t - start) / ramp)`` on top of the waves.

@@ -135,7 +135,29 @@ def test_flat_signal_from_a_stuck_sensor(run):
             s = stuck["value"].copy()
         return [(t, s)]
 
-    _check_drop_and_recovery(run, fault, (FAULT_AT, FAULT_AT + 6.0))
+    deck = _check_drop_and_recovery(run, fault, (FAULT_AT, FAULT_AT + 6.0))
+    assert deck.stats.frozen > 0.9 * 5.5 * 50  # every stuck tick after the first 0.5 s
+
+
+def _pad_error_at(run, horizon_s, drop_channels=slice(0, 0)):
+    """RMS pad forecast error (m) ``horizon_s`` ahead, every 0.5 s after 60 s, with some IMU channels removed."""
+    deck = _deck(run)
+    ahead = int(round(horizon_s * 50))
+    err = []
+    for k, (t, sample) in enumerate(zip(run.t, run.imu)):
+        sample = sample.copy()
+        sample[drop_channels] = np.nan
+        deck.update(t, sample)
+        if t >= 60.0 and k % 25 == 0 and k + ahead < run.t.size:
+            err.append(deck.forecast(np.array([run.t[k + ahead]])).pad_mean[0] - run.truth_pad[k + ahead])
+    return float(np.sqrt(np.mean(np.sum(np.square(err), axis=1))))
+
+
+def test_the_accelerometer_sharpens_the_short_horizon_forecast(run):
+    """SpecFuse fuses the deck accelerometer: without it the 0.3 s pad forecast is far worse."""
+    with_accel = _pad_error_at(run, 0.3)
+    without = _pad_error_at(run, 0.3, drop_channels=slice(6, 9))
+    assert with_accel < 0.5 * without, (with_accel, without)
 
 
 def test_sudden_change_of_sea():

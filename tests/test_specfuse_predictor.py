@@ -120,25 +120,47 @@ def test_stationary_covariance_and_process_noise(order: int) -> None:
         assert np.linalg.eigvalsh(0.5 * (q + q.T)).min() > -1e-14 * np.abs(p_inf[i]).max()  # rounding of the difference
 
 
+def _chain_generator(omega: float, a: float, q: int) -> np.ndarray:
+    """The continuous-time matrix of one line written out: stages [[0, 1], [-w^2, -2a]], coupled by w^2."""
+    out = np.zeros((2 * q, 2 * q))
+    for s in range(q):
+        out[2 * s, 2 * s + 1] = 1.0
+        out[2 * s + 1, 2 * s : 2 * s + 2] = -(omega**2), -2.0 * a
+        if s + 1 < q:
+            out[2 * s + 1, 2 * s + 2] = omega**2
+    return out
+
+
+LEVEL_TAU = [20.0, 30.0, 25.0]
+
+
 def small_bank(rng: np.random.Generator) -> tuple[OscillatorBankKF, list[tuple[np.ndarray, ...]]]:
-    """A 2-channel bank (rates on channel 1) and, per channel, its dense F, Q, P_inf, H, R."""
-    c, m, q, dt = 2, 3, 2, 0.1
+    """A 3-channel bank (value only; value and rate; value and acceleration) and, per channel,
+    its dense F, Q, P_inf, H, R (the acceleration row from the written-out dynamics, A^2)."""
+    c, m, q, dt = 3, 3, 2, 0.1
     omega, a, var = rng.uniform(0.8, 3.0, (c, m)), np.full((c, m), 0.1), rng.uniform(0.1, 1.0, (c, m))
-    r = np.array([[0.01, np.inf], [0.02, 0.05]])
-    bank = OscillatorBankKF(omega, a, var, q, np.array([0.1, 0.2]), np.array([20.0, 30.0]), r, dt, 3.0, 10**6)
+    r = np.array([[0.01, np.inf], [0.02, 0.05], [0.03, 0.2]])
+    level_var = np.array([0.1, 0.2, 0.15])
+    bank = OscillatorBankKF(omega, a, var, q, level_var, np.array(LEVEL_TAU), r, dt, 3.0, 10**6,
+                            derivative=np.array([1, 1, 2]))  # fmt: skip
     bank.extend_grid()
     dense = []
     for ch in range(c):
         f = linalg.block_diag(*[oscillator_transition(omega[ch, i], a[ch, i], dt, q) for i in range(m)])
         lines = [stationary_covariance(omega[ch, i], a[ch, i], q) * var[ch, i] for i in range(m)]
         p_inf = linalg.block_diag(*lines)
-        f = linalg.block_diag(f, np.exp(-dt / [20.0, 30.0][ch]))
-        p_inf = linalg.block_diag(p_inf, [0.1, 0.2][ch])
+        f = linalg.block_diag(f, np.exp(-dt / LEVEL_TAU[ch]))
+        p_inf = linalg.block_diag(p_inf, level_var[ch])
         h = np.zeros((2, 2 * q * m + 1))
         h[0, 0:-1:2 * q] = 1.0
         h[0, -1] = 1.0
-        h[1, 1:-1:2 * q] = 1.0 if ch == 1 else 0.0
-        rr = np.diag([r[ch, 0], r[ch, 1] if ch == 1 else 1.0])
+        if ch == 1:
+            h[1, 1:-1:2 * q] = 1.0
+        if ch == 2:
+            for i in range(m):
+                gen = _chain_generator(omega[ch, i], a[ch, i], q)
+                h[1, 2 * q * i : 2 * q * (i + 1)] = (gen @ gen)[0]
+        rr = np.diag([r[ch, 0], r[ch, 1] if ch else 1.0])
         dense.append((f, p_inf - f @ p_inf @ f.T, p_inf, h, rr))
     return bank, dense
 
@@ -149,7 +171,7 @@ def test_filter_and_forecasts_match_brute_force_propagation() -> None:
     x = [np.zeros(bank.n) for _ in dense]
     p = [d[2].copy() for d in dense]
     for k in range(40):
-        y, rate = rng.standard_normal(2), rng.standard_normal(2)
+        y, rate = rng.standard_normal(3), rng.standard_normal(3)
         bank.predict()
         bank.update(y, rate)
         for ch, (f, q, _, h, rr) in enumerate(dense):
@@ -175,9 +197,9 @@ def test_filter_and_forecasts_match_brute_force_propagation() -> None:
     h_frac = np.array([0.037, 0.55, 1.234])
     def exact_mean(ch: int, hf: float) -> float:
         blocks = [oscillator_transition(bank.omega[ch, i], bank.zeta_omega[ch, i], hf, 2) for i in range(bank.m)]
-        return dense[ch][3][0] @ linalg.block_diag(*blocks, np.exp(-hf / [20.0, 30.0][ch])) @ x[ch]
+        return dense[ch][3][0] @ linalg.block_diag(*blocks, np.exp(-hf / LEVEL_TAU[ch])) @ x[ch]
 
-    exact = [[exact_mean(ch, hf) for ch in range(2)] for hf in h_frac]
+    exact = [[exact_mean(ch, hf) for ch in range(3)] for hf in h_frac]
     np.testing.assert_allclose(bank.forecast_mean(h_frac), exact, atol=2e-3 * np.abs(exact).max())
 
 

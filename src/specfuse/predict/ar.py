@@ -168,8 +168,8 @@ class ARPredictor:
         usable = self._fitted & (self._bins_since_blind >= self.order)
         return bool(self._seen.any() and usable[self._seen].all())
 
-    def update(self, y: np.ndarray, rate: np.ndarray | None = None) -> None:
-        """Ingest one tick ``y`` (``(c,)``, NaN where missing); measured rates are not used."""
+    def update(self, y: np.ndarray, rate: np.ndarray | None = None, accel: np.ndarray | None = None) -> None:
+        """Ingest one tick ``y`` (``(c,)``, NaN where missing); measured rates and accelerations are not used."""
         y = np.asarray(y, dtype=float)
         if y.shape != (self.n_channels,):
             raise ValueError(f"y must have shape ({self.n_channels},), got {y.shape}")

@@ -41,12 +41,13 @@ class SignalPredictor(Protocol):
         """True once ``forecast`` can be trusted (enough history on every channel)."""
         ...
 
-    def update(self, y: np.ndarray, rate: np.ndarray | None = None) -> None:
+    def update(self, y: np.ndarray, rate: np.ndarray | None = None, accel: np.ndarray | None = None) -> None:
         """Ingest one tick: ``y`` is ``(c,)``, NaN where a channel has no valid sample.
 
-        ``rate`` optionally carries measured time derivatives of the channels (the deck
-        gyro's Euler rates for roll, pitch and yaw), NaN where none; predictors that do not
-        use rates ignore it.
+        ``rate`` and ``accel`` optionally carry measured first and second time derivatives
+        of the channels (the deck gyro's Euler rates for roll, pitch and yaw; the
+        accelerometer's surge, sway and heave accelerations), NaN where none; predictors
+        that do not use them ignore them.
         """
         ...
 

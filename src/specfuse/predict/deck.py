@@ -8,13 +8,17 @@ Cleaning happens once, here, so every method sees the same input:
 * values: NaN/inf channels are missing; a spike whose residual against a quadratic fitted to
   the last six samples exceeds ``gate`` times that residual's running mean absolute value is
   rejected (white noise of sigma gives a residual of ~1.5 sigma, so the default gate of 6
-  rejects 10-sigma spikes and almost nothing else);
+  rejects 10-sigma spikes and almost nothing else); a channel that repeats its value exactly
+  for ``frozen_s`` is a stuck sensor (a noisy sensor never does) and is missing until it moves;
 * frames: the IMU's attitude and GNSS give the CG position (lever arm removed) and the
-  unwrapped heading; the gyro's body rates become Euler rates;
+  unwrapped heading; the gyro's body rates become Euler rates; the accelerometer's specific
+  force becomes the CG's acceleration in the world (``R f - g``, less the lever arm's
+  ``alpha x r + w x (w x r)``, ``alpha`` from the gyro's change over one tick);
 * trend: an exponentially weighted least-squares line (time constant ``trend_tau_s``) removes
   the forward motion from x and y and the course from the heading, an exponentially weighted
   mean the level of height, roll and pitch; the predictor sees the residual oscillation in
-  the track frame (surge, sway, heave, roll, pitch, yaw).
+  the track frame (surge, sway, heave, roll, pitch, yaw). Rates and accelerations have zero
+  mean in a seaway, so a long running mean removes the gyro's and accelerometer's biases.
 
 Confidence ``p_conf`` in [0, 1] is the product of three factors (docs/prediction.md):
 freshness ``exp(-max(0, age - 0.1 s) / 2 s)`` of the last accepted sample, innovation
@@ -30,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from specfuse.conventions import GRAVITY_MPS2
 from specfuse.predict.base import NotReadyError, SignalPredictor
 from specfuse.world.vessel import rotation_matrix
 
@@ -82,6 +87,7 @@ class StreamStats:
     duplicate_or_out_of_order: int = 0
     missing_ticks: int = 0
     spikes: int = 0
+    frozen: int = 0
     resets: int = 0
     gaps_over_1s: int = 0
 
@@ -138,6 +144,7 @@ class DeckPredictor:
         trend_tau_s: float = 120.0,
         gate: float = 6.0,
         reset_gap_s: float = 60.0,
+        frozen_s: float = 0.5,
     ) -> None:
         self.make_method = make_method
         self.geometry = geometry
@@ -145,6 +152,7 @@ class DeckPredictor:
         self.trend_tau_s = trend_tau_s
         self.gate = gate
         self.reset_gap_s = reset_gap_s
+        self._frozen_ticks = max(2, int(round(frozen_s * rate_hz)))
         self.stats = StreamStats()
         self._reset()
 
@@ -155,23 +163,29 @@ class DeckPredictor:
         self._tick = -1
         self._last_good_t = -np.inf
         self._heading = None
-        self._window = np.full((_GATE_TAPS, 9), np.nan)  # recent values of 6 DoF + 3 rates
-        self._filled = np.zeros(9, dtype=int)  # consecutive valid ticks in the window
-        self._rejects = np.zeros(9, dtype=int)
-        self._resid_scale = np.full(9, np.nan)
-        self._rate_mean = np.full(3, np.nan)
+        self._window = np.full((_GATE_TAPS, 12), np.nan)  # recent values of 6 DoF, 3 rates, 3 accelerations
+        self._filled = np.zeros(12, dtype=int)  # consecutive valid ticks in the window
+        self._rejects = np.zeros(12, dtype=int)
+        self._resid_scale = np.full(12, np.nan)
+        self._inertial_mean = np.full(6, np.nan)  # running means of the rates and accelerations (their biases)
+        self._inertial_count = np.zeros(6)
+        self._last_gyro: tuple[float, np.ndarray] | None = None
+        self._last_raw = np.full(12, np.nan)
+        self._repeats = np.zeros(12, dtype=int)  # ticks each channel has repeated its value exactly
         self._nis = 1.0
         self._spike_rate = 0.0
 
     # -- input ----------------------------------------------------------------------------
     def update(self, t: float, sample: np.ndarray) -> None:
         """One deck IMU/GNSS sample (the 12 channels of :data:`specfuse.world.deck_imu.CHANNELS`)."""
-        dof, rate = self._observe(np.asarray(sample, float))
-        self.update_dof(t, dof, rate)
+        dof, rate, accel = self._observe(t, np.asarray(sample, float))
+        self.update_dof(t, dof, rate, accel)
 
-    def update_dof(self, t: float, dof: np.ndarray, rate: np.ndarray | None = None) -> None:
+    def update_dof(self, t: float, dof: np.ndarray, rate: np.ndarray | None = None,
+                   accel: np.ndarray | None = None) -> None:  # fmt: skip
         """One sample already in DoF form: CG position x, y, z (world, m), roll, pitch,
-        heading (rad, absolute), NaN where absent; ``rate`` roll/pitch/heading rates (rad/s)."""
+        heading (rad, absolute), NaN where absent; ``rate`` roll/pitch/heading rates (rad/s);
+        ``accel`` the CG's acceleration, world ENU (m/s^2)."""
         self.stats.samples += 1
         if not np.isfinite(t):
             self.stats.bad_time += 1
@@ -197,7 +211,9 @@ class DeckPredictor:
             self._tick += 1
             self.method.update(nan6, nan6)
         self._tick = tick
-        values = np.concatenate([np.asarray(dof, float), np.full(3, np.nan) if rate is None else np.asarray(rate, float)[-3:]])
+        nan3 = np.full(3, np.nan)
+        values = np.concatenate([np.asarray(dof, float), nan3 if rate is None else np.asarray(rate, float)[-3:],
+                                 nan3 if accel is None else np.asarray(accel, float)])  # fmt: skip
         values[3:6] = self._unwrap_heading(values[3:6])
         clean = self._gate(values)
         t_tick = self._t0 + tick * self.dt_s
@@ -207,23 +223,38 @@ class DeckPredictor:
         self._trend.add(t_tick, clean[:6], self.dt_s)
         trend = self._trend(np.array([t_tick]))[0]
         y = _to_track(clean[:6] - trend, trend[5])
-        # Rates have zero mean in a seaway: a long running mean removes the gyro's bias.
-        ok = np.isfinite(clean[6:])
-        first = ok & ~np.isfinite(self._rate_mean)
-        self._rate_mean[first] = 0.0
-        self._rate_mean[ok] += (self.dt_s / self.trend_tau_s) * (clean[6:][ok] - self._rate_mean[ok])
-        rates = np.concatenate([np.full(3, np.nan), clean[6:] - self._rate_mean])
-        self.method.update(y, rates)
+        # The biases: a running mean, the plain mean of all samples until it spans trend_tau_s.
+        inertial = clean[6:]
+        ok = np.isfinite(inertial)
+        self._inertial_count[ok] += 1
+        weight = np.maximum(self.dt_s / self.trend_tau_s, 1.0 / np.maximum(self._inertial_count, 1))
+        self._inertial_mean[ok] = np.where(self._inertial_count[ok] == 1, inertial[ok], self._inertial_mean[ok])
+        self._inertial_mean[ok] += weight[ok] * (inertial[ok] - self._inertial_mean[ok])
+        unbiased = inertial - self._inertial_mean
+        rates = np.concatenate([nan3, unbiased[:3]])
+        accels = np.concatenate([_to_track(unbiased[3:], trend[5]), nan3])
+        self.method.update(y, rates, accels)
         nis = self.method.innovation()[_LANDING_CHANNELS]
         seen = np.isfinite(nis)
         if seen.any():
             mean_nis = min(float(nis[seen].mean()), 100.0)
             self._nis += (1.0 - math.exp(-self.dt_s / 2.0)) * (mean_nis - self._nis)
 
-    def _observe(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """IMU sample -> CG position, attitude, and Euler rates from the gyro's body rates."""
-        att, gyro, gnss = s[0:3], s[3:6], s[9:12]
-        cg = gnss - _rotate(att, self.geometry.imu_offset_m)
+    def _observe(self, t: float, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """IMU sample -> CG position, attitude, Euler rates from the gyro's body rates, and the
+        CG's world acceleration from the specific force."""
+        att, gyro, force, gnss = s[0:3], s[3:6], s[6:9], s[9:12]
+        r = self.geometry.imu_offset_m
+        cg = gnss - _rotate(att, r)
+        # alpha from the gyro's change over the last tick (its bias cancels); unknown after a gap
+        alpha = np.full(3, np.nan)
+        if self._last_gyro is not None and 0.0 < t - self._last_gyro[0] <= 1.5 * self.dt_s:
+            alpha = (gyro - self._last_gyro[1]) / (t - self._last_gyro[0])
+        if np.isfinite(gyro).all() and np.isfinite(t):
+            self._last_gyro = (t, gyro)
+        with np.errstate(invalid="ignore"):  # an inf channel leaves NaN (missing), as it should
+            lever = np.cross(alpha, r) + np.cross(gyro, np.cross(gyro, r))
+        accel = _rotate(att, force - lever) - np.array([0.0, 0.0, GRAVITY_MPS2])
         phi, theta = att[0], att[1]
         with np.errstate(invalid="ignore"):  # a missing attitude leaves NaN rates, as it should
             sf, cf, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
@@ -234,7 +265,7 @@ class DeckPredictor:
                 (gyro[1] * sf + gyro[2] * cf) / ct,
             ]
         )
-        return np.concatenate([cg, att]), euler_rate
+        return np.concatenate([cg, att]), euler_rate, accel
 
     def _unwrap_heading(self, att: np.ndarray) -> np.ndarray:
         if not np.isfinite(att[2]):
@@ -250,7 +281,14 @@ class DeckPredictor:
 
         A rejected sample is replaced in the window by its prediction; after
         ``_MAX_REJECTS`` rejections in a row the channel restarts (a real step, not a spike).
+        A frozen channel (the same value for ``frozen_s``) is missing first.
         """
+        self._repeats = np.where(v == self._last_raw, self._repeats + 1, 0)
+        self._last_raw = v
+        frozen = self._repeats >= self._frozen_ticks
+        if frozen.any():
+            self.stats.frozen += 1
+            v = np.where(frozen, np.nan, v)
         buf = self._window
         have = self._filled >= _GATE_TAPS
         pred = _GATE_WEIGHTS @ buf

@@ -1,15 +1,19 @@
 """The prediction methods by name, each a factory of a :class:`SignalPredictor`.
 
 A method is built for the deck sensor it will see: the SpecFuse filter takes the sensor's
-noise from the scenario's ``deck_imu`` block (the baselines estimate what they need).
+noise from the scenario's ``deck_imu`` block (the baselines estimate what they need). SpecFuse
+fuses the gyro and the accelerometer as well as attitude and GNSS; the baselines see attitude
+and GNSS only, as in the paper.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 
+from specfuse.conventions import GRAVITY_MPS2
 from specfuse.predict.ar import ARPredictor
 from specfuse.predict.base import SignalPredictor
 from specfuse.predict.fft_kf import FFTKFPredictor
@@ -41,4 +45,7 @@ def specfuse_config(imu: DeckImuSpec) -> SpecFuseConfig:
     pos = (imu.gnss_noise_m, imu.gnss_noise_m, imu.gnss_vertical_noise_m)
     att = (imu.attitude_noise_deg * deg,) * 3
     rate = (np.inf,) * 3 + (imu.gyro_noise_dps * deg,) * 3
-    return SpecFuseConfig(noise_std=tuple(max(v, 1e-6) for v in pos + att), rate_noise_std=rate)
+    # The CG's acceleration: the accelerometer's noise and the attitude's, which tilts gravity into it.
+    accel = (math.hypot(imu.accel_noise_mps2, GRAVITY_MPS2 * imu.attitude_noise_deg * deg),) * 3 + (np.inf,) * 3
+    return SpecFuseConfig(noise_std=tuple(max(v, 1e-6) for v in pos + att), rate_noise_std=rate,
+                          accel_noise_std=tuple(max(v, 1e-6) for v in accel))  # fmt: skip

@@ -13,7 +13,9 @@ line's spectrum is the Lorentzian to the power ``q``: narrower, with tails falli
 
 A slow Ornstein-Uhlenbeck *level* per channel absorbs the offsets that detrending upstream
 leaves. The filter measures each channel's value ``sum_lines x + level`` and, optionally,
-its rate ``sum_lines x'`` (the gyro). Its covariance is never stored: started from the
+one derivative of it: the rate ``sum_lines x'`` (a gyro) or the acceleration
+``sum_lines x''`` (an accelerometer), with ``x'' = -w^2 x - 2 a x' + w^2 x_2`` from the line's
+own dynamics (``x_2`` the next stage's position). Its covariance is never stored: started from the
 stationary prior, the Riccati increments ``P_{k+1} - P_k = L_k M_k L_k^T`` keep the rank of
 the measurement (the Chandrasekhar recursions; Kailath, Sayed and Hassibi, *Linear
 Estimation*, 2000, ch. 11), so with the block-diagonal transition a step costs ``O(n)``
@@ -150,12 +152,14 @@ class OscillatorBankKF:
     order : stages per line, q.
     level_var, level_tau_s : (c,) stationary variance (units^2) and time constant (s) of each
         channel's level, a slow Ornstein-Uhlenbeck offset (what detrending upstream left).
-    r : (c, 2) noise variance of a value and of a rate measurement (``inf``: never measured).
+    r : (c, 2) noise variance of a value and of its derivative measurement (``inf``: never measured).
     dt_s : filter step, s.
     horizon_s : the forecast grid spans ``[0, horizon_s]``; beyond it the mean extends the grid
         on demand and the variance is the stationary one.
     restart_after : a channel whose last update is more than this many steps old restarts its
         covariance recursion at its next update (:meth:`update`).
+    derivative : (c,) which derivative each channel's second measurement is: 1 the rate, 2 the
+        acceleration (default: rates everywhere).
 
     Notes
     -----
@@ -175,6 +179,7 @@ class OscillatorBankKF:
         dt_s: float,
         horizon_s: float,
         restart_after: int,
+        derivative: np.ndarray | None = None,
     ) -> None:
         self.omega, self.zeta_omega = np.asarray(omega, float), np.asarray(zeta_omega, float)
         self.variance, self.order, self.dt_s = np.asarray(variance, float), int(order), float(dt_s)
@@ -188,13 +193,21 @@ class OscillatorBankKF:
         self._f_level = np.exp(-dt_s / self._level_tau)
         level_var = np.asarray(level_var, float)
         r = np.asarray(r, float)
-        self._rated = np.isfinite(r[:, 1])
-        self.p = 2 if self._rated.any() else 1
-        self._h = np.zeros((c, self.p, self.n))  # measurement rows: value, rate
+        self._has_derivative = np.isfinite(r[:, 1])
+        self.p = 2 if self._has_derivative.any() else 1
+        self._h = np.zeros((c, self.p, self.n))  # measurement rows: value, derivative
         self._h[:, 0, 0 : -1 : self.d] = 1.0
         self._h[:, 0, -1] = 1.0
         if self.p == 2:
-            self._h[self._rated, 1, 1 : -1 : self.d] = 1.0
+            order = np.ones(c, dtype=int) if derivative is None else np.asarray(derivative, int)
+            if order.shape != (c,) or not np.isin(order, (1, 2)).all():
+                raise ValueError("derivative must be (c,) of 1 (rate) or 2 (acceleration)")
+            rate, accel = self._has_derivative & (order == 1), self._has_derivative & (order == 2)
+            self._h[rate, 1, 1 : -1 : self.d] = 1.0
+            self._h[accel, 1, 0 : -1 : self.d] = -self.omega[accel] ** 2
+            self._h[accel, 1, 1 : -1 : self.d] = -2.0 * self.zeta_omega[accel]
+            if self.order > 1:  # the first stage is driven by the second
+                self._h[accel, 1, 2 : -1 : self.d] = self.omega[accel] ** 2
         self._r = np.eye(self.p) * np.where(np.isfinite(r[:, : self.p]), r[:, : self.p], 1.0)[:, None, :]
         self.var_model = self.variance.sum(axis=1) + level_var
         self.x = np.zeros((c, self.n))
@@ -265,8 +278,9 @@ class OscillatorBankKF:
         self.x = self.transition(self.x[:, :, None])[:, :, 0]
         self.steps_since_update += 1
 
-    def update(self, y: np.ndarray, rate: np.ndarray | None = None) -> None:
-        """Correct with values ``y`` (c,) and optional rates ``rate`` (c,); NaN entries are not used.
+    def update(self, y: np.ndarray, derivative: np.ndarray | None = None) -> None:
+        """Correct with values ``y`` (c,) and optional ``derivative`` measurements (c,: the rate
+        or the acceleration, as the bank was built); NaN entries are not used.
 
         A channel with every measurement it expects takes the current Kalman gain and advances
         the gain recursion; one with only some uses the exact gain for that subset and leaves
@@ -279,10 +293,10 @@ class OscillatorBankKF:
         """
         z = np.full((self.c, self.p), np.nan)
         z[:, 0] = y
-        if self.p == 2 and rate is not None:
-            z[:, 1] = np.where(self._rated, np.asarray(rate, float), np.nan)
+        if self.p == 2 and derivative is not None:
+            z[:, 1] = np.where(self._has_derivative, np.asarray(derivative, float), np.nan)
         ok = np.isfinite(z)
-        full = ok[:, 0] & (ok[:, 1] | ~self._rated) if self.p == 2 else ok[:, 0]
+        full = ok[:, 0] & (ok[:, 1] | ~self._has_derivative) if self.p == 2 else ok[:, 0]
         stale = full & (self.steps_since_update > self.restart_after)
         late = ok[:, 0] & ~stale & (self.steps_since_update > 1)
         s_late = self._var_at(self.steps_since_update) + self._r[:, 0, 0] if late.any() else None

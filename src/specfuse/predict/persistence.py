@@ -81,8 +81,8 @@ class PersistencePredictor:
         """True once every channel that has had data has ``min_history_s`` of errors at the longest horizon."""
         return bool(self._seen.any() and (self._n_err[-1] >= self._n_min)[self._seen].all())
 
-    def update(self, y: np.ndarray, rate: np.ndarray | None = None) -> None:
-        """Ingest one tick ``y`` (``(c,)``, NaN where missing); measured rates are not used."""
+    def update(self, y: np.ndarray, rate: np.ndarray | None = None, accel: np.ndarray | None = None) -> None:
+        """Ingest one tick ``y`` (``(c,)``, NaN where missing); measured rates and accelerations are not used."""
         y = np.asarray(y, dtype=float)
         if y.shape != (self.n_channels,):
             raise ValueError(f"y must have shape ({self.n_channels},), got {y.shape}")

@@ -20,7 +20,8 @@ A decomposition follows the paper's three steps, per channel:
 3. a Kalman filter over a bank of stochastic oscillators, one per line, each a chain of
    ``line_order`` stages damped at ``pi * line_width_bins * bin``, refines the lines'
    amplitudes and phases with every bin of the value and, where ``rate_noise_std`` is
-   finite, of the gyro rate (:mod:`~specfuse.predict.oscillator_kf`).
+   finite, of the gyro rate, or where ``accel_noise_std`` is, of the accelerometer's
+   acceleration (:mod:`~specfuse.predict.oscillator_kf`).
 
 Each channel also has a slow level state (an Ornstein-Uhlenbeck offset of ``level_fraction``
 of its variance and time constant ``level_tau_s``) for what detrending upstream leaves, e.g.
@@ -84,8 +85,10 @@ class SpecFuseConfig:
         stationary prior (with the steady-state gain, a 1.5 s gap was not recovered from
         within 20 s).
     nis_tau_s, nis_trigger : averaging time (s) and threshold of the sea-change detector.
-    noise_std, rate_noise_std : per channel, the noise std of one tick's value and rate (SI
-        units; ``inf``: the rate is not measured or not used).
+    noise_std, rate_noise_std, accel_noise_std : per channel, the noise std of one tick's
+        value, rate and acceleration (SI units; ``inf``: not measured or not used; an empty
+        ``accel_noise_std``: no accelerations). A channel takes at most one derivative (the
+        filter's measurement has rank two).
     """
 
     filter_dt_s: float = 0.1
@@ -111,6 +114,7 @@ class SpecFuseConfig:
     nis_trigger: float = 6.0
     noise_std: tuple[float, ...] = (0.02, 0.02, 0.03, 8.7e-4, 8.7e-4, 8.7e-4)
     rate_noise_std: tuple[float, ...] = (np.inf, np.inf, np.inf, 1.7e-3, 1.7e-3, 1.7e-3)
+    accel_noise_std: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not 0 < self.filter_dt_s <= 1.0:
@@ -125,6 +129,10 @@ class SpecFuseConfig:
             raise ValueError("line_order, welch_segments, replay_steps_per_tick and max_lines must be >= 1")
         if not (0.0 <= self.amplitude_cut < 1.0 and self.line_width_bins > 0.0 and self.horizon_s > 0.0):
             raise ValueError("need 0 <= amplitude_cut < 1, line_width_bins > 0 and horizon_s > 0")
+        if self.accel_noise_std and len(self.rate_noise_std) != len(self.accel_noise_std):
+            raise ValueError("rate_noise_std and accel_noise_std need one entry per channel each")
+        if self.accel_noise_std and np.any(np.isfinite(self.rate_noise_std) & np.isfinite(self.accel_noise_std)):
+            raise ValueError("a channel can take a rate or an acceleration, not both")
 
 
 _GRID_ROWS_PER_TICK = 8
@@ -141,14 +149,17 @@ class SpecFusePredictor:
         self.dt_s = float(dt_s)
         self.config = cfg = config or SpecFuseConfig()
         if len(cfg.noise_std) != n_channels or len(cfg.rate_noise_std) != n_channels:
-            raise ValueError(f"noise_std and rate_noise_std need {n_channels} entries")
+            raise ValueError(f"noise_std, rate_noise_std and accel_noise_std need {n_channels} entries")
         self.c = n_channels
         self.ticks_per_step = max(1, int(round(cfg.filter_dt_s / self.dt_s)))
         self.step_s = self.ticks_per_step * self.dt_s
         self._r = np.asarray(cfg.noise_std, float) ** 2
-        self._r_rate = np.asarray(cfg.rate_noise_std, float) ** 2
+        rate_var = np.asarray(cfg.rate_noise_std, float) ** 2
+        accel_var = np.asarray(cfg.accel_noise_std or (np.inf,) * n_channels, float) ** 2
+        self._derivative = np.where(np.isfinite(accel_var), 2, 1)  # what each channel's second measurement is
+        self._r_derivative = np.where(self._derivative == 2, accel_var, rate_var)
         self._n_hist = int(round(cfg.history_s / self.step_s))
-        self._hist = np.zeros((2, self.c, self._n_hist))  # value (prior if missing), rate; at step mod n
+        self._hist = np.zeros((2, self.c, self._n_hist))  # value (prior if missing), derivative; at step mod n
         self._valid = np.zeros((2, self.c, self._n_hist), dtype=bool)
         self._steps = 0  # bins closed so far
         self._acc = np.zeros((2, self.c))
@@ -168,18 +179,21 @@ class SpecFusePredictor:
     def ready(self) -> bool:
         return self._bank is not None
 
-    def update(self, y: np.ndarray, rate: np.ndarray | None = None) -> None:
+    def update(self, y: np.ndarray, rate: np.ndarray | None = None, accel: np.ndarray | None = None) -> None:
         y = np.asarray(y, float)
-        if y.shape != (self.c,) or (rate is not None and np.shape(rate) != (self.c,)):
-            raise ValueError(f"y and rate must have shape ({self.c},)")
+        for name, v in (("y", y), ("rate", rate), ("accel", accel)):
+            if v is not None and np.shape(v) != (self.c,):
+                raise ValueError(f"{name} must have shape ({self.c},)")
         ok = np.isfinite(y)
         self._acc[0, ok] += y[ok]
         self._cnt[0, ok] += 1
-        if rate is not None:
-            rate = np.asarray(rate, float)
-            okr = np.isfinite(rate) & np.isfinite(self._r_rate)
-            self._acc[1, okr] += rate[okr]
-            self._cnt[1, okr] += 1
+        nan = np.full(self.c, np.nan)
+        rate = nan if rate is None else np.asarray(rate, float)
+        accel = nan if accel is None else np.asarray(accel, float)
+        derivative = np.where(self._derivative == 2, accel, rate)
+        okd = np.isfinite(derivative) & np.isfinite(self._r_derivative)
+        self._acc[1, okd] += derivative[okd]
+        self._cnt[1, okd] += 1
         self._tick_in_step += 1
         closing = self._tick_in_step == self.ticks_per_step
         if closing:
@@ -217,11 +231,11 @@ class SpecFusePredictor:
         self._acc[:] = 0.0
         self._cnt[:] = 0.0
         self._tick_in_step = 0
-        value, rate = mean
+        value, derivative = mean
         if self._bank is not None:
             self._bank.predict()
             prior = self._bank.value()
-            self._bank.update(value, rate)
+            self._bank.update(value, derivative)
             self._last_nis = self._bank.last_nis
             seen = np.isfinite(self._last_nis)
             self._nis_ema[seen] += self._nis_alpha * (np.minimum(self._last_nis[seen], 100.0) - self._nis_ema[seen])
@@ -229,7 +243,7 @@ class SpecFusePredictor:
             prior = np.zeros(self.c)
         j = self._steps % self._n_hist
         self._hist[0, :, j] = np.where(np.isfinite(value), value, prior)
-        self._hist[1, :, j] = rate
+        self._hist[1, :, j] = derivative
         self._valid[:, :, j] = np.isfinite(mean)
         self._steps += 1
         self._maybe_decompose()
@@ -268,18 +282,27 @@ class SpecFusePredictor:
         n = min(self._steps, self._n_hist)
         recent = self._recent(n)
         values, valid = self._hist[0][:, recent], self._valid[0][:, recent]
+        derivatives, derivative_valid = np.nan_to_num(self._hist[1][:, recent]), self._valid[1][:, recent]
         k = int(round(cfg.template_s / dt))
         periods = detect_period(values, k, int(round(cfg.min_lag_s / dt)), int(round(cfg.max_lag_s / dt)))
         yield
         lines = []
+        # A derivative the sensor does not deliver (most of the window missing) is left out of
+        # the bank: waiting for it would keep the filter's gains at their first, prior values.
+        latest = min(n, int(round(cfg.min_window_s / dt)))
+        delivered = np.isfinite(self._r_derivative) & (derivative_valid[:, -latest:].mean(axis=1) > 0.5)
         for ch in range(self.c):
             usable = min(n, self._steps - self._fresh_from[ch])
             window = self._window(int(periods[ch]), usable)
             noise = self._r[ch] / self.ticks_per_step
-            args = (window, dt, noise, cfg.amplitude_cut, cfg.max_lines)
+            derivative = None
+            if delivered[ch]:
+                noise_d = self._r_derivative[ch] / self.ticks_per_step
+                derivative = (derivatives[ch, -usable:], derivative_valid[ch, -usable:], noise_d)
+            args = (window, dt, noise, cfg.amplitude_cut, cfg.max_lines, derivative)
             lines.append(spectral_lines(values[ch, -usable:], valid[ch, -usable:], *args))
         yield
-        bank, unmodelled = self._new_bank(lines)
+        bank, unmodelled = self._new_bank(lines, delivered)
         yield
         for size in range(_GRID_ROWS_PER_TICK, bank.horizon_steps + _GRID_ROWS_PER_TICK, _GRID_ROWS_PER_TICK):
             bank.extend_grid(min(size, bank.horizon_steps))
@@ -307,8 +330,9 @@ class SpecFusePredictor:
         longest = max(min(int(round(cfg.max_window_s / self.step_s)), room), shortest)
         return int(whole_period_window(np.array([period]), shortest, longest)[0])
 
-    def _new_bank(self, lines: list[Lines]) -> tuple[OscillatorBankKF, np.ndarray]:
-        """The bank for ``lines`` (padded to a common count) and each channel's unmodelled variance."""
+    def _new_bank(self, lines: list[Lines], derivative_used: np.ndarray) -> tuple[OscillatorBankKF, np.ndarray]:
+        """The bank for ``lines`` (padded to a common count), measuring the derivative where
+        ``derivative_used``, and each channel's unmodelled variance."""
         cfg = self.config
         m = max(1, max(ln.freq_hz.size for ln in lines))
         omega = np.full((self.c, m), 1.0)
@@ -321,11 +345,11 @@ class SpecFusePredictor:
             damping[ch, :k] = np.minimum(np.pi * cfg.line_width_bins * ln.bin_hz, 0.5 * omega[ch, :k])
             variance[ch, :k] = ln.variance
             r[ch, 0] = self._r[ch] / self.ticks_per_step + ln.residual
-            r[ch, 1] = self._r_rate[ch] / self.ticks_per_step + ln.residual_rate
+            r[ch, 1] = self._r_derivative[ch] / self.ticks_per_step + ln.residual_derivative if derivative_used[ch] else np.inf
         level_var = cfg.level_fraction * variance.sum(axis=1)
         restart = int(round(cfg.gap_restart_s / self.step_s))
         bank = OscillatorBankKF(
             omega, damping, variance, cfg.line_order, level_var, np.full(self.c, cfg.level_tau_s),
-            r, self.step_s, cfg.horizon_s, restart,
+            r, self.step_s, cfg.horizon_s, restart, self._derivative,
         )  # fmt: skip
         return bank, np.array([ln.residual for ln in lines])

@@ -89,18 +89,26 @@ class Lines:
     freq_hz, variance : (k,) centre (Hz) and energy (units^2) of each kept line.
     bin_hz : DFT bin width, Hz (sets the lines' width).
     residual : energy of the bins under the cut, units^2.
-    residual_rate : the same for the time derivative, units^2/s^2.
+    residual_derivative : energy of a measured derivative (rate or acceleration) in those
+        bins, from that measurement's own spectrum (0 without one), units^2/s^2 or /s^4.
     """
 
     freq_hz: np.ndarray
     variance: np.ndarray
     bin_hz: float
     residual: float
-    residual_rate: float
+    residual_derivative: float
 
 
 def spectral_lines(
-    history: np.ndarray, valid: np.ndarray, window_len: int, dt_s: float, noise_var: float, cut: float, max_lines: int
+    history: np.ndarray,
+    valid: np.ndarray,
+    window_len: int,
+    dt_s: float,
+    noise_var: float,
+    cut: float,
+    max_lines: int,
+    derivative: tuple[np.ndarray, np.ndarray, float] | None = None,
 ) -> Lines:
     """Lines of one channel: the DFT bins of the latest ``window_len`` samples (the whole-period
     window) with their Welch-averaged energies (:func:`welch_variance`), cut at ``cut`` of the
@@ -108,17 +116,24 @@ def spectral_lines(
 
     ``history`` and ``valid`` are ``(n,)`` samples every ``dt_s`` seconds and their flags;
     ``noise_var`` is the white measurement noise's variance per sample (units^2).
+    ``derivative`` is the same channel's measured derivative (history, flags, noise variance),
+    whose energy in the dropped bins is measured on its own spectrum: scaling the value's
+    (noise-dominated) high-frequency bins by ``w^2`` or ``w^4`` instead would call the
+    derivative far noisier than it is.
     """
     bins = dft_components(history[-window_len:], dt_s)
     variance = welch_variance(history, window_len, noise_var, valid)
     keep = significant(np.sqrt(2.0 * variance), cut, max_lines)
     dropped = np.ones(variance.size, dtype=bool)
     dropped[keep] = False
-    omega2 = (2.0 * np.pi * bins.freq_hz) ** 2
+    residual_derivative = 0.0
+    if derivative is not None:
+        d_history, d_valid, d_noise_var = derivative
+        residual_derivative = float(welch_variance(d_history, window_len, d_noise_var, d_valid)[dropped].sum())
     return Lines(
         freq_hz=bins.freq_hz[keep],
         variance=variance[keep],
         bin_hz=bins.bin_hz,
         residual=float(variance[dropped].sum()),
-        residual_rate=float((omega2 * variance)[dropped].sum()),
+        residual_derivative=residual_derivative,
     )

@@ -11,6 +11,7 @@ import pytest
 from scipy import linalg
 
 from specfuse.predict.bound import (
+    _cross_spectrum,
     _blocks,
     _pad_matrix,
     bound_vs_memory,
@@ -187,3 +188,31 @@ def test_least_squares_on_a_simulated_record_reaches_the_bound(scenario, bound):
     # entry. Below 0.97 would mean the discrete simulated sea beats the continuous-spectrum bound.
     assert ratio.min() > 0.97 and ratio.max() < 1.04
     assert 0.99 < ratio.mean() < 1.02
+
+
+def test_rate_and_acceleration_channels_are_derivatives_of_the_covariance(scenario):
+    """``(i w)^m`` on a channel's RAO: ``R_ab(tau) = (-1)^m_b d^(m_a + m_b) R / dtau^(m_a + m_b)``."""
+    cs = _cross_spectrum(scenario, 10.0)
+    lags, step = np.arange(-20, 21) * DT, 1e-3
+    dof, order = np.array([2, 2, 2, 4]), np.array([0, 1, 2, 1])  # heave, its rate and accel, q
+    obs = cs.derivatives(dof, order).covariance(lags)
+    r = lambda tau: cs.covariance(tau)  # noqa: E731
+    d1 = (r(lags + step) - r(lags - step)) / (2 * step)
+    d2 = (r(lags + step) - 2 * r(lags) + r(lags - step)) / step**2
+    scale = np.sqrt(np.abs(np.diagonal(obs[20])))
+    close = lambda a, b: np.abs(a - b).max() / np.abs(b).max() < 1e-4  # noqa: E731
+    assert close(obs[:, 1, 0], d1[:, 2, 2])  # E[z'(t + tau) z(t)] = R'(tau)
+    assert close(obs[:, 0, 1], -d1[:, 2, 2])  # E[z(t + tau) z'(t)] = -R'(tau)
+    assert close(obs[:, 2, 0], d2[:, 2, 2]) and close(obs[:, 1, 1], -d2[:, 2, 2])
+    assert close(obs[:, 3, 0], d1[:, 4, 2])  # pitch rate against heave
+    assert np.all(scale > 0)
+
+
+def test_the_gyro_and_accelerometer_tighten_the_bound(scenario, bound):
+    """More information never hurts, and the inertial channels help most at short horizons."""
+    values_only = predictability_bound(scenario, inertial=False)
+    assert np.all(bound.dof_rmse_multivariate <= values_only.dof_rmse_multivariate * (1 + 1e-6))
+    assert np.all(bound.pad_rmse_norm <= values_only.pad_rmse_norm * (1 + 1e-6))
+    np.testing.assert_allclose(bound.dof_rmse, values_only.dof_rmse)  # own past: values only
+    gain = bound.pad_rmse_norm / values_only.pad_rmse_norm
+    assert gain[0] < 0.9 and gain[0] < gain[-1]

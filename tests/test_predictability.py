@@ -1,7 +1,8 @@
 """No method beats the optimal linear predictor (issue: the predictability limit).
 
 Each method's measured error, on simulated seas, must stay at or above the Wiener bound
-computed from the true spectrum (all six DoF's noisy past, 30 s memory). Tolerance: a 200 s
+computed from the true spectrum (the noisy past of all twelve channels the deck predictor
+fuses: six values, three gyro rates, three accelerations; 30 s memory). Tolerance: a 200 s
 record scored every 0.5 s after a 90 s warm-up gives ~220 forecasts whose errors are
 correlated over ~2 s, i.e. ~50 independent ones, so a measured RMSE scatters ~10 % about its
 true value; we fail below 0.8 x the bound (2 sigma). Landing below it means the method sees

@@ -8,12 +8,22 @@ and the complex RAOs, in absolute frequency with the encounter frequency in the 
     R_ij(tau) = E[x_i(t + tau) x_j(t)]
               = sum_(omega, theta) S D dw dtheta Re{RAO_i RAO_j^* exp(i omega_e tau)},
 
-which needs no Jacobian of the ``omega -> omega_e`` map.
+which needs no Jacobian of the ``omega -> omega_e`` map. A time derivative of order ``m``
+multiplies a channel's RAO by ``(i omega_e)^m``, so rates and accelerations come from the same
+spectrum.
 
-Measurement model (an approximation): each DoF is truth plus white noise; surge, sway and
+Information sets: ``dof_rmse`` predicts each DoF from its own measured past (values only);
+``dof_rmse_multivariate`` and the pad from all twelve channels the deck predictor fuses (see
+``_CHANNELS``): the six values, the gyro's roll, pitch and yaw rates and the accelerometer's
+surge, sway and heave accelerations.
+
+Measurement model (an approximation): each channel is truth plus white noise; surge, sway and
 heave through the sensor point's GNSS (horizontal, vertical sigma; removing the IMU lever arm
 with the measured attitude adds under 1 mm, neglected), roll, pitch and yaw through the attitude
-noise. Bias, dropouts and outliers are not modelled.
+noise, the Euler rates through the gyro noise and the CG accelerations through the accelerometer
+noise plus gravity tilted by the attitude noise (``g sigma_att``, taken as independent of the
+attitude channel's noise). Euler rates are taken as the body rates and the accelerometer's lever
+arm as removed exactly. Biases, dropouts and outliers are not modelled.
 
 Sampling: every ``dt_s`` (``k = dt_s * rate_hz`` IMU samples) the predictor sees the mean of the
 last ``k`` raw samples, modelled exactly: the signal passes ``H(w) = mean_l exp(-i w l / rate_hz)``
@@ -41,6 +51,9 @@ _PHASE_STEP_RAD = 0.2  # phase advance per frequency step at the longest lag
 _BIN_PHASE_STEP_RAD = 0.05  # the same, per encounter-frequency bin (short-crested seas)
 _N_DIRECTIONS = 72  # periodic grid over the circle for short-crested seas
 _LOADING = 1e-9  # diagonal loading, as a fraction of each channel's measured variance
+# (DoF, time-derivative order) of each observed channel: the six values (GNSS, attitude), the
+# gyro's roll, pitch and yaw rates, the accelerometer's surge, sway and heave accelerations.
+_CHANNELS = np.array([(j, 0) for j in range(6)] + [(3, 1), (4, 1), (5, 1), (0, 2), (1, 2), (2, 2)])
 
 
 @dataclass(frozen=True)
@@ -55,7 +68,7 @@ class PredictabilityBound:
     memory_s: float
     dt_s: float
     dof_rmse: np.ndarray  # (h, 6) from each DoF's own past, m or rad
-    dof_rmse_multivariate: np.ndarray  # (h, 6) from all six DoF's past
+    dof_rmse_multivariate: np.ndarray  # (h, 6) from all channels' past (values, rates, accels)
     pad_rmse: np.ndarray  # (h, 3) world ENU axes, m
     pad_rmse_norm: np.ndarray  # (h,) m
     dof_std: np.ndarray  # (6,) signal std, m or rad
@@ -75,15 +88,29 @@ class PredictabilityBound:
 
 @dataclass(frozen=True)
 class _CrossSpectrum:
-    """Cross-spectral masses ``g`` ``(n, 36)`` (flat 6 x 6; m^2, m rad, rad^2) at ``omega_e``."""
+    """Cross-spectral masses ``g`` ``(n, c^2)`` (flat c x c; SI units) at ``omega_e``.
+
+    ``g_ab = r_a r_b^*``, so ``covariance`` is ``E[x_a(t + tau) x_b(t)]``.
+    """
 
     omega_e: np.ndarray
     g: np.ndarray
 
     def covariance(self, lags_s: np.ndarray, gain: np.ndarray | float = 1.0) -> np.ndarray:
-        """``Re sum_n gain_n g_n exp(i omega_n tau)``: ``(n_lags, 6, 6)``."""
+        """``Re sum_n gain_n g_n exp(i omega_n tau)``: ``(n_lags, c, c)``."""
+        c = int(round(np.sqrt(self.g.shape[1])))
         phase = np.exp(1j * np.outer(lags_s, self.omega_e)) * gain
-        return (phase @ self.g).real.reshape(-1, 6, 6)
+        return (phase @ self.g).real.reshape(-1, c, c)
+
+    def derivatives(self, dof: np.ndarray, order: np.ndarray) -> _CrossSpectrum:
+        """Channels ``d^order_a x_(dof_a) / dt^order_a``: ``g_ab = g_pq (i w)^m_a (-i w)^m_b``.
+
+        Then ``R_ab(tau) = (-1)^m_b d^(m_a + m_b) R_pq / dtau^(m_a + m_b)``.
+        """
+        c = int(round(np.sqrt(self.g.shape[1])))
+        f = (1j * self.omega_e[:, None]) ** np.asarray(order)  # (n, channels)
+        g = self.g.reshape(-1, c, c)[:, dof[:, None], dof[None, :]] * f[:, :, None]
+        return _CrossSpectrum(self.omega_e, (g * f[:, None, :].conj()).reshape(f.shape[0], -1))
 
     def block_mean_gain(self, k: int, rate_hz: float) -> np.ndarray:
         """``H(omega_e)`` of the mean of ``k`` raw samples ending now, at ``rate_hz``."""
@@ -142,13 +169,15 @@ def deck_covariance(scenario: Scenario, lags_s: ArrayLike) -> np.ndarray:
 
 
 def _blocks(scenario: Scenario, dt_s: float) -> tuple[int, np.ndarray]:
-    """IMU samples per ``dt_s`` (a whole number) and the noise variance ``(6,)`` of their mean."""
+    """IMU samples per ``dt_s`` (a whole number) and the noise variance of their mean per channel
+    of ``_CHANNELS`` ``(12,)``: the six values, three rates, three accelerations."""
     spec = scenario.deck_imu
     k = int(round(dt_s * spec.rate_hz))
     if k < 1 or abs(k - dt_s * spec.rate_hz) > 1e-6:
         raise ValueError(f"dt_s = {dt_s} s is not a whole number of {spec.rate_hz} Hz IMU samples")
     a, h, v = spec.attitude_noise_deg * _DEG, spec.gnss_noise_m, spec.gnss_vertical_noise_m
-    return k, np.array([h, h, v, a, a, a]) ** 2 / k
+    gyro, accel = spec.gyro_noise_dps * _DEG, np.hypot(spec.accel_noise_mps2, GRAVITY_MPS2 * a)
+    return k, np.array([h, h, v, a, a, a, gyro, gyro, gyro, accel, accel, accel]) ** 2 / k
 
 
 def _n_samples(memory_s: float, dt_s: float) -> int:
@@ -195,54 +224,60 @@ def linear_predictor_bound(
 
 
 def _block_toeplitz(r_obs: np.ndarray) -> np.ndarray:
-    """``(6n, 6n)`` covariance of ``[y(t), y(t - dt), ...]`` from ``R(k dt)``, ``(n, 6, 6)``."""
-    n = r_obs.shape[0]
+    """``(cn, cn)`` covariance of ``[y(t), y(t - dt), ...]`` from ``R(k dt)``, ``(n, c, c)``."""
+    n, c = r_obs.shape[:2]
     full = np.concatenate([r_obs[:0:-1].transpose(0, 2, 1), r_obs])  # lags -(n-1) .. n-1
     a = np.arange(n)
     blocks = full[a[None, :] - a[:, None] + n - 1]  # block (a, b) = R((b - a) dt)
-    return blocks.transpose(0, 2, 1, 3).reshape(6 * n, 6 * n)
+    return blocks.transpose(0, 2, 1, 3).reshape(c * n, c * n)
 
 
 def _multivariate_mse(
     r_obs: np.ndarray, r_ahead: np.ndarray, var: np.ndarray, noise: np.ndarray, targets: np.ndarray
 ) -> np.ndarray:
-    """MSE ``(h, t)`` of the targets ``targets @ x`` (``targets`` ``(t, 6)``) from all six channels.
+    """MSE ``(h, t)`` of the targets ``targets @ x`` (``targets`` ``(t, c)``) from all c channels.
 
-    ``r_obs[a]`` is the measured signal's ``R(a dt)``, ``r_ahead[q, a]`` the truth-to-measured
-    ``R(h_q + a dt)``, ``var`` the targets' variances. Channels are scaled to unit measured
+    ``r_obs[a]`` is the measured signal's ``R(a dt)`` ``(c, c)``, ``r_ahead[q, a]`` the
+    truth-to-measured ``R(h_q + a dt)``, ``noise`` ``(c,)`` the white measurement noise's
+    variances, ``var`` the targets' variances. Channels are scaled to unit measured
     variance and the diagonal loaded by ``_LOADING`` (white noise 90 dB below each channel, which
     keeps Cholesky safe in a noiseless, band-limited sea) before Cholesky.
     """
-    n = r_obs.shape[0]
+    n, c = r_obs.shape[:2]
     var_meas = np.diag(r_obs[0]) + noise
     scale = np.sqrt(np.where(var_meas > 0, var_meas, 1.0))
     sigma = _block_toeplitz(r_obs / np.outer(scale, scale))
-    sigma[np.diag_indices(6 * n)] += np.tile(noise / scale**2 + _LOADING, n)
+    sigma[np.diag_indices(c * n)] += np.tile(noise / scale**2 + _LOADING, n)
     factor = linalg.cho_factor(sigma, lower=True, check_finite=False)
-    rhs = np.einsum("ti,qaim->qtam", targets, r_ahead) / scale  # (h, t, n, 6)
-    rhs = rhs.reshape(-1, 6 * n).T
+    rhs = np.einsum("ti,qaim->qtam", targets, r_ahead) / scale  # (h, t, n, c)
+    rhs = rhs.reshape(-1, c * n).T
     explained = np.einsum("kc,kc->c", rhs, linalg.cho_solve(factor, rhs, check_finite=False))
     return np.maximum(var - explained.reshape(r_ahead.shape[0], -1), 0.0)
 
 
 def _bound_from_cov(
-    scenario: Scenario, cs: _CrossSpectrum, horizons: np.ndarray, memory_s: float, dt_s: float
+    scenario: Scenario, cs: _CrossSpectrum, horizons: np.ndarray, memory_s: float, dt_s: float,
+    n_channels: int = len(_CHANNELS),
 ) -> PredictabilityBound:
+    """The bound from the first ``n_channels`` of ``_CHANNELS`` (6: the values only)."""
     n, (k, noise) = _n_samples(memory_s, dt_s), _blocks(scenario, dt_s)
-    gain = cs.block_mean_gain(k, scenario.deck_imu.rate_hz)
-    r_obs = cs.covariance(np.arange(n) * dt_s, np.abs(gain) ** 2)  # measured vs measured
+    dof, order = _CHANNELS[:n_channels].T
+    obs = cs.derivatives(dof, order)
+    gain = obs.block_mean_gain(k, scenario.deck_imu.rate_hz)
+    r_obs = obs.covariance(np.arange(n) * dt_s, np.abs(gain) ** 2)  # measured vs measured
     ahead = (horizons[:, None] + np.arange(n) * dt_s).ravel()  # truth ahead vs measured
     uniq, inverse = np.unique(np.round(ahead, 9), return_inverse=True)
-    r_ahead = cs.covariance(uniq, gain.conj())[inverse].reshape(horizons.size, n, 6, 6)
+    r_ahead = obs.covariance(uniq, gain.conj())[inverse].reshape(horizons.size, n, *r_obs.shape[1:])
     r_true = cs.covariance(np.zeros(1))[0]
     uni = np.empty((horizons.size, 6))
     for j in range(6):
         c = r_obs[:, j, j].copy()
         c[0] += noise[j]
         uni[:, j] = [_toeplitz_mse(c, r, r_true[j, j]) for r in r_ahead[:, :, j, j]]
-    targets = np.vstack([np.eye(6), _pad_matrix(scenario)])
+    targets = np.vstack([np.eye(6), _pad_matrix(scenario)])  # of the six true values
     var = np.einsum("ti,ij,tj->t", targets, r_true, targets)
-    multi = _multivariate_mse(r_obs, r_ahead, var, noise, targets)
+    targets = np.pad(targets, ((0, 0), (0, n_channels - 6)))  # not of the true derivatives
+    multi = _multivariate_mse(r_obs, r_ahead, var, noise[:n_channels], targets)
     return PredictabilityBound(
         horizons_s=horizons,
         memory_s=float(memory_s),
@@ -260,21 +295,26 @@ def predictability_bound(
     horizons_s: ArrayLike = (0.5, 1.0, 2.0, 3.0),
     memory_s: float = 30.0,
     dt_s: float = 0.1,
+    inertial: bool = True,
 ) -> PredictabilityBound:
-    """The Wiener bound per DoF (own past, all six) and for the pad, at each horizon (s).
+    """The Wiener bound per DoF (own past; all channels) and for the pad, at each horizon (s).
 
     The predictor sees ``memory_s / dt_s`` noisy block means of the deck IMU/GNSS, one every
     ``dt_s`` (a whole number of IMU samples); the horizon counts from the end of the last one.
+    ``inertial=False`` drops the gyro's rates and the accelerometer's accelerations from the
+    multivariate bound and the pad (the information set of a value-only predictor).
     """
     horizons = np.atleast_1d(np.asarray(horizons_s, float))
     cs = _cross_spectrum(scenario, memory_s + horizons.max())
-    return _bound_from_cov(scenario, cs, horizons, memory_s, dt_s)
+    n_channels = len(_CHANNELS) if inertial else 6
+    return _bound_from_cov(scenario, cs, horizons, memory_s, dt_s, n_channels)
 
 
 def bound_vs_memory(
     scenario: Scenario, horizon_s: float, memories_s: ArrayLike, dt_s: float = 0.1
 ) -> np.ndarray:
-    """Multivariate bound RMSE against memory (s): ``(n_memories, 9)``, six DoF then pad x, y, z."""
+    """Multivariate (all channels) bound RMSE against memory (s): ``(n_memories, 9)``, six DoF then
+    pad x, y, z."""
     memories = np.atleast_1d(np.asarray(memories_s, float))
     cs = _cross_spectrum(scenario, memories.max() + horizon_s)
     rows = []

@@ -253,7 +253,7 @@ class DeckPredictor:
         if np.isfinite(gyro).all() and np.isfinite(t):
             self._last_gyro = (t, gyro)
         with np.errstate(invalid="ignore"):  # an inf channel leaves NaN (missing), as it should
-            lever = np.cross(alpha, r) + np.cross(gyro, np.cross(gyro, r))
+            lever = _cross(alpha, r) + _cross(gyro, _cross(gyro, r))
         accel = _rotate(att, force - lever) - np.array([0.0, 0.0, GRAVITY_MPS2])
         phi, theta = att[0], att[1]
         with np.errstate(invalid="ignore"):  # a missing attitude leaves NaN rates, as it should
@@ -379,6 +379,11 @@ def _to_track(resid: np.ndarray, psi: float) -> np.ndarray:
     out = resid.copy()
     out[0], out[1] = c * resid[0] + s * resid[1], -s * resid[0] + c * resid[1]
     return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors (``np.cross`` costs ~25 us a call in its axis handling)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _rotate(att: np.ndarray, r: np.ndarray) -> np.ndarray:

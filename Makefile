@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test bench bench-landing clean
+.PHONY: demo test bench bench-landing bench-landing-200 clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,10 +29,14 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/run.py --seeds 1-6 --duration 300
 
-## bench-landing: landing campaign on paper-sim seeds 1-50 and onboard timing (by hand; writes bench/LANDING.md)
+## bench-landing: landing campaign on paper-sim seeds 1-50, with and without the SVR, and onboard timing (by hand; writes bench/LANDING.md)
 bench-landing: $(STAMP)
 	$(BIN)/python bench/landing.py --seeds 1-50
 	$(BIN)/specfuse bench --json > bench/onboard.json
+
+## bench-landing-200: the paper's 200-seed figure (by hand; writes bench/LANDING-200.md)
+bench-landing-200: $(STAMP)
+	$(BIN)/python bench/landing.py --seeds 1-200 --tag -200 --no-compare-svr
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info out

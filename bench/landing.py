@@ -1,10 +1,14 @@
 """Landing benchmark, run by hand (``make bench-landing``): a paper-sim campaign and the onboard loop's timing.
 
-Writes ``bench/landing.json`` and ``bench/LANDING.md`` (the table the README quotes). Trials run
-in parallel processes (one per core); the per-cycle timings come from inside each trial and the
-30 s trial wall time from a separate single-process run.
+Writes ``bench/landing{tag}.json`` and ``bench/LANDING{tag}.md`` (the tables the README quotes).
+Trials run in parallel processes (one per core) and are appended to ``bench/landing{tag}.jsonl``
+(resumable: delete it after changing the code); the per-cycle timings come from inside each
+trial and the 30 s trial wall time from a separate single-process run. Unless
+``--no-compare-svr``, the same seeds are flown again without the SVR velocity matching
+(``landing{tag}-nosvr.jsonl``) and the two are compared.
 
     python bench/landing.py [--seeds 1-50] [--workers 2]
+    python bench/landing.py --seeds 1-200 --tag -200 --no-compare-svr
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from specfuse.control.stack import StackConfig  # noqa: E402
@@ -30,20 +35,38 @@ HERE = Path(__file__).parent
 PAPER = {"success_rate": 0.988, "mean_deviation_cm": 4.8, "prediction_error_cm": 3.2, "latency_ms": 82.0, "peak_ram_mb": 268.0}
 
 
+def _paired(with_rows: list[dict], without_rows: list[dict], key: str) -> dict:
+    """Mean of ``key`` with and without, over the seeds that have it in both campaigns."""
+    a = {r["seed"]: r[key] for r in with_rows if r[key] is not None}
+    b = {r["seed"]: r[key] for r in without_rows if r[key] is not None}
+    both = sorted(a.keys() & b.keys())
+    mean = lambda d: round(sum(d[k] for k in both) / len(both), 4) if both else None  # noqa: E731
+    return {"seeds": len(both), "with": mean(a), "without": mean(b)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1-50")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--max-time", type=float, default=60.0)
     ap.add_argument("--no-planner", action="store_true", help="Approach by the level straight line instead of HPO-RRT*.")
+    ap.add_argument("--tag", default="", help="Suffix of the output files (e.g. -200).")
+    ap.add_argument("--compare-svr", action=argparse.BooleanOptionalAction, default=True,
+                    help="Also fly the seeds without the SVR and compare (default: yes).")  # fmt: skip
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     stack = StackConfig(planner=not args.no_planner)
     base = TrialConfig(load_scenario("paper-sim"), seeds[0], stack=stack, max_flight_s=args.max_time)
     t0 = time.perf_counter()
-    rows = run_campaign(base, seeds, workers=args.workers, out=HERE / "landing.jsonl")  # resumable
+    rows = run_campaign(base, seeds, workers=args.workers, out=HERE / f"landing{args.tag}.jsonl")  # resumable
     campaign_s = time.perf_counter() - t0
     summary = summarise(rows)
+    without = None
+    if args.compare_svr:
+        plain = replace(base, stack=replace(stack, velocity_matching=False))
+        plain_rows = run_campaign(plain, seeds, workers=args.workers, out=HERE / f"landing{args.tag}-nosvr.jsonl")
+        without = summarise(plain_rows)
+        without["paired_tangential_speed_mps"] = _paired(rows, plain_rows, "touchdown_tangential_speed_mps")
     # Wall time of one 30 s flight in this process: the whole trial, and the closed-loop flight
     # alone (without feeding the 300 s deck history to the predictor first).
     one = run_trial(TrialConfig(load_scenario("paper-sim"), 1, max_flight_s=30.0))
@@ -53,12 +76,13 @@ def main() -> None:
         "seeds": args.seeds,
         "campaign_wall_s": round(campaign_s, 1),
         "summary": summary,
+        "summary_without_svr": without,
         "trial_30s_wall_s": {"with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
                              "flight_simulated_s": round(float(one.log.t_s[-1] - one.log.t_s[0]), 2)},  # fmt: skip
         "paper": PAPER,
         "trials": rows,
     }
-    (HERE / "landing.json").write_text(json.dumps(result, indent=2) + "\n")
+    (HERE / f"landing{args.tag}.json").write_text(json.dumps(result, indent=2) + "\n")
     s = summary
     lines = [
         f"# Landing benchmark (paper-sim, seeds {args.seeds}, `python bench/landing.py`)",
@@ -75,7 +99,21 @@ def main() -> None:
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",
     ]
-    (HERE / "LANDING.md").write_text("\n".join(lines) + "\n")
+    if without is not None:
+        w = without
+        lines += [
+            "",
+            "Same seeds without the SVR velocity matching (`--no-svr`):",
+            "",
+            "| figure | with SVR | without |",
+            "|---|---|---|",
+            f"| success rate | {s['success_rate']:.1%} | {w['success_rate']:.1%} |",
+            f"| mean touchdown tangential speed, m/s | {s['mean_touchdown_tangential_speed_mps']} | {w['mean_touchdown_tangential_speed_mps']} |",
+            f"| the same, over the {w['paired_tangential_speed_mps']['seeds']} seeds landed in both | {w['paired_tangential_speed_mps']['with']} | {w['paired_tangential_speed_mps']['without']} |",
+            f"| mean landing deviation, cm | {s['mean_deviation_cm']} | {w['mean_deviation_cm']} |",
+            f"| outcomes | {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))} | {', '.join(f'{k} {v}' for k, v in sorted(w['outcomes'].items()))} |",
+        ]
+    (HERE / f"LANDING{args.tag}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -56,6 +56,9 @@ def test_nominal_trial_flies_the_phases_in_order_and_is_deterministic(nominal):
     assert np.sqrt(np.mean(err**2)) < 0.08
     # It never saw the truth, yet its own position estimate stayed within a few cm of it.
     assert np.sqrt(np.mean(np.sum((log.uav_est_m - log.uav_m) ** 2, axis=1))) < 0.05
+    # The SVR learned in the loop and was scored against the forecast (its weight is earned, not set).
+    vm = nominal.velocity_matching
+    assert vm is not None and 0.0 <= vm["svr_weight"] <= 1.0 and vm["svr_rmse_mps"] > 0 and vm["forecast_rmse_mps"] > 0
     again = run_trial(TrialConfig(PAPER, 2, **FAST))
     np.testing.assert_array_equal(again.log.uav_m, log.uav_m)
     assert again.events == nominal.events
@@ -128,11 +131,11 @@ def test_campaign_appends_results_and_resumes(tmp_path):
 
 def test_land_cli_prints_one_json_object(capsys, tmp_path):
     png = tmp_path / "landing.png"
-    code = main(["land", "--seed", "1", "--max-time", "4", "--json", "--plot", str(png)])
+    code = main(["land", "--seed", "1", "--max-time", "4", "--no-svr", "--json", "--plot", str(png)])
     assert code == 0
     row = json.loads(capsys.readouterr().out)
     for key in ("success", "landing_deviation_cm", "attitude_error_deg", "touchdown_rel_speed_mps", "landing_time_s",
-                "prediction_error_cm", "failsafe_events", "cycle_ms", "peak_rss_mb"):  # fmt: skip
+                "prediction_error_cm", "failsafe_events", "cycle_ms", "peak_rss_mb", "touchdown_tangential_speed_mps"):  # fmt: skip
         assert key in row
     assert row["cycle_ms"]["median"] > 0 and row["cycle_ms"]["p99"] >= row["cycle_ms"]["median"]
     assert png.stat().st_size > 10_000

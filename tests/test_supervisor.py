@@ -127,6 +127,18 @@ def test_touchdown_holds_off_when_error_grows_but_not_once_committed():
     assert run(sup2, t, t + 0.1, horizontal_error_m=0.06, p_conf=0.5, clearance_m=0.03) is Phase.TOUCHDOWN
 
 
+def test_touchdown_holds_off_when_the_deck_will_not_be_square_to_the_thrust_at_contact():
+    sup = Supervisor()
+    t = at_touchdown(sup)
+    assert run(sup, t, t + 0.1, contact_mismatch_rad=math.radians(11.0), clearance_m=0.2) is Phase.TOUCHDOWN
+    assert run(sup, t + 0.1, t + 0.2, contact_mismatch_rad=math.radians(13.0), clearance_m=0.2) is Phase.DESCEND
+    assert "mismatch" in sup.events[-1].reason and "13.0 deg" in sup.events[-1].reason
+    sup2 = Supervisor()
+    t = at_touchdown(sup2)
+    # Committed below 6 cm: a late mismatch no longer aborts (climbing away would be worse).
+    assert run(sup2, t, t + 0.1, contact_mismatch_rad=math.radians(20.0), clearance_m=0.05) is Phase.TOUCHDOWN
+
+
 def test_bad_config_is_a_one_line_error():
     with pytest.raises(InputError, match="tag_lost_s"):
         SupervisorConfig(tag_lost_s=-1.0)

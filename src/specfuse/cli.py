@@ -222,7 +222,7 @@ MethodOpt = Annotated[str, typer.Option(help="Deck predictor of the stack: specf
 
 
 def _trial_config(scenario: str, method: str, seed: int, max_time: float, gust: float, battery_soc: float,
-                  tag_loss: float, deck_list: float, planner: bool = True):  # fmt: skip
+                  tag_loss: float, deck_list: float, planner: bool = True, svr: bool = True):  # fmt: skip
     """A TrialConfig from CLI options (degrees converted here)."""
     from specfuse.control.stack import StackConfig
     from specfuse.predict.methods import METHODS
@@ -234,7 +234,7 @@ def _trial_config(scenario: str, method: str, seed: int, max_time: float, gust: 
     if not max_time > 0:
         raise InputError(f"--max-time {max_time:g} must be positive")
     faults = Faults(gust_peak_mps=gust, battery_soc=battery_soc, tag_loss_s=tag_loss, deck_list_rad=np.radians(deck_list))
-    stack = StackConfig(method=method, planner=planner)
+    stack = StackConfig(method=method, planner=planner, velocity_matching=svr)
     return TrialConfig(load_scenario(scenario), seed, stack, faults=faults, max_flight_s=max_time)
 
 
@@ -244,6 +244,7 @@ SocOpt = Annotated[float, typer.Option(help="Fault: battery state of charge at t
 TagLossOpt = Annotated[float, typer.Option(help="Fault: the camera sees nothing for this long (s) from the descent.")]
 ListOpt = Annotated[float, typer.Option(help="Fault: the deck takes on this list (deg), ramped in from 3 s.")]
 PlannerOpt = Annotated[bool, typer.Option("--planner/--no-planner", help="Approach by HPO-RRT* (default) or a level straight line.")]
+SvrOpt = Annotated[bool, typer.Option("--svr/--no-svr", help="Velocity matching by the SVR in the final approach (default) or the forecast alone.")]
 
 
 @app.command()
@@ -259,11 +260,12 @@ def land(
     tag_loss: TagLossOpt = 0.0,
     deck_list: ListOpt = 0.0,
     planner: PlannerOpt = True,
+    svr: SvrOpt = True,
 ) -> None:
     """Fly one landing trial in closed loop and report the touchdown, fail-safe events and timing."""
     from specfuse.sim.trial import run_trial
 
-    result = run_trial(_trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list, planner))
+    result = run_trial(_trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list, planner, svr))
     if plot is not None:
         from specfuse.plots import plot_landing
 
@@ -272,7 +274,10 @@ def land(
     if as_json:
         typer.echo(json.dumps(row, indent=2))
         return
-    flat = {k: v for k, v in row.items() if k not in ("failsafe_events", "module_ms", "cycle_ms", "failed_on")}
+    flat = {k: v for k, v in row.items() if k not in ("failsafe_events", "module_ms", "cycle_ms", "failed_on",
+                                                       "velocity_matching")}  # fmt: skip
+    if row["velocity_matching"]:
+        flat["svr_weight"] = row["velocity_matching"]["svr_weight"]
     flat["cycle_ms (median / p99)"] = f"{row['cycle_ms']['median']:.3g} / {row['cycle_ms']['p99']:.3g}"
     _emit(flat, False, f"landing: {row['scenario']}, {method}, seed {seed}")
     for e in row["failsafe_events"]:
@@ -289,6 +294,7 @@ def campaign(
     as_json: JsonOpt = False,
     max_time: MaxTimeOpt = 60.0,
     planner: PlannerOpt = True,
+    svr: SvrOpt = True,
 ) -> None:
     """Many seeded landing trials: a table per trial and the campaign's summary."""
     from specfuse.predict.benchmark import parse_seeds
@@ -298,7 +304,7 @@ def campaign(
         seed_list = parse_seeds(seeds)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0, planner)
+    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0, planner, svr)
     rows = run_campaign(base, seed_list, workers or None, out)
     summary = {"scenario": base.scenario.name, "method": method, **summarise(rows)}
     if as_json:
@@ -360,9 +366,9 @@ def demo(
     out.mkdir(parents=True, exist_ok=True)
     sea(scenario="paper-sim", duration=300.0, seed=1, as_json=False, plot=out / "sea.png", export=None)
     campaign(scenario="paper-sim", method="specfuse", seeds=seeds, workers=0, out=None, as_json=False, max_time=60.0,
-             planner=True)  # fmt: skip
+             planner=True, svr=True)  # fmt: skip
     land(scenario="paper-sim", method="specfuse", seed=5, as_json=False, plot=out / "landing.png", max_time=60.0,
-         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=True)  # fmt: skip
+         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=True, svr=True)  # fmt: skip
     typer.echo(f"figures written to {out / 'sea.png'} and {out / 'landing.png'}")
 
 

@@ -69,8 +69,10 @@ class AttitudeGains:
     k_moment : tuple of float
         ``k_M``, feedback of the moment being produced (motor-lag compensation), dimensionless.
     max_tilt_rad : float
-        Largest tilt of the thrust axis from vertical, rad (35 deg: 0.70 g of horizontal
-        acceleration at constant altitude, leaving thrust margin on a thrust-to-weight of 3.4).
+        Largest tilt of the thrust axis from vertical, rad (45 deg, the paper's attitude limit:
+        1 g of horizontal acceleration at constant altitude for 1.41 x the hover thrust, on a
+        thrust-to-weight of 3.4. At 35 deg the paper-sim wind's ~25 deg lean left too little to
+        follow the deck while descending: the tilt limit then flagged thrust saturation).
     period_s : float
         Command period the gains were placed for and the motor model steps by, s.
     """
@@ -78,7 +80,7 @@ class AttitudeGains:
     k_attitude: tuple[float, float, float] = (2.68, 2.68, 1.127)
     k_rate: tuple[float, float, float] = (0.375, 0.375, 0.282)
     k_moment: tuple[float, float, float] = (0.973, 0.973, 0.474)
-    max_tilt_rad: float = 0.61
+    max_tilt_rad: float = math.radians(45.0)
     period_s: float = 0.02
 
     def __post_init__(self) -> None:

@@ -17,11 +17,16 @@ plus an offset that each phase moves toward its own target at a limited speed:
   also moves at a limited rate.
 
 The velocity and acceleration references follow by differentiating along the horizon.
-A calm touchdown moment: the descent from the final height takes ``T_d``; the window is calm
-when, at ``t + T_d``, the predicted angle between the deck normal and the UAV's thrust axis
-and the pad acceleration are both small and no moment within ``calm_lookahead_s`` after it is
-clearly calmer. With ``p_conf`` below ``timing_p_conf`` the forecast is not trusted for timing
-and the deck attitude now decides instead. In the last ``align_clearance_m`` the thrust axis
+A calm touchdown moment: the descent from the final height takes ``T_d`` (the reference's
+descent plus ``contact_lag_s``, the UAV's measured lag behind it); the window is calm when, at
+``t + T_d``, the predicted mismatch (the angle between the deck normal and the thrust axis the
+UAV will need then: along ``a_pad - a_ext + g e_z``, the pad's forecast acceleration less the
+estimated external acceleration of the wind) and the pad acceleration are both small and no
+moment within ``calm_lookahead_s`` after it is clearly calmer. With ``p_conf`` below
+``timing_p_conf`` the forecast is not trusted for timing and the mismatch now decides instead.
+During the committed descent the supervisor keeps checking the same mismatch, and the
+horizontal error, at the predicted contact (``time_to_contact_s``) and holds off when either
+has grown. In the last ``align_clearance_m`` the thrust axis
 is kept inside a cone about the predicted deck normal that narrows from
 ``align_start_angle_rad`` to ``align_angle_rad`` at contact, so the UAV meets the deck nearly
 square to it while giving up its lean into the wind gradually (the drift that costs is small).
@@ -35,15 +40,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from specfuse.control.supervisor import Phase
+from specfuse.conventions import GRAVITY_MPS2
 from specfuse.errors import require_positive_fields
 
 
 @dataclass(frozen=True)
 class GuidanceConfig:
-    """Heights (CG above the pad surface, m), speeds (m/s) and calm-window thresholds."""
+    """Heights (CG above the pad surface, m), speeds (m/s) and calm-window thresholds.
+
+    ``contact_lag_s``: how much later than the reference the gear meets the deck, measured as the
+    median over the landed trials of paper-sim seeds 1-50 (with a 0.60 m final height: 0.86 s
+    from it to contact against the reference's 0.80 s).
+    """
 
     hold_height_m: float = 1.5
-    final_height_m: float = 0.60
+    final_height_m: float = 0.50
     hover_height_m: float = 2.0
     wave_off_height_m: float = 3.5
     approach_speed_mps: float = 2.0
@@ -61,6 +72,7 @@ class GuidanceConfig:
     align_clearance_m: float = 0.12
     align_angle_rad: float = math.radians(6.0)
     align_start_angle_rad: float = math.radians(10.0)
+    contact_lag_s: float = 0.06
     hold_tolerance_m: float = 0.3
     final_tolerance_m: float = 0.04
 
@@ -165,8 +177,13 @@ class Guidance:
             return c.hover_height_m, c.climb_speed_mps, 0.0
         return c.wave_off_height_m, c.climb_speed_mps, 0.0  # wave-off; landed is never asked
 
-    def reference(self, phase: Phase, pad: PadOutlook, horizon: int) -> Reference:
-        """The reference at the first ``horizon + 1`` outlook times, advancing the internal state to ``times_s[0]``."""
+    def reference(self, phase: Phase, pad: PadOutlook, horizon: int, clearance_m: float = math.inf) -> Reference:
+        """The reference at the first ``horizon + 1`` outlook times, advancing the internal state to ``times_s[0]``.
+
+        ``clearance_m`` is the UAV's estimated gear clearance above the pad now (m): the thrust-axis
+        cone of the touchdown acts on the UAV's own height, not on its reference's (which leads it
+        down by ~0.2 s).
+        """
         if self._offset_xy is None:
             raise ValueError("guidance: call start() before reference()")
         c = self.config
@@ -174,6 +191,8 @@ class Guidance:
         dt_now = max(float(t[0]) - self._t_last, 0.0)
         tau = t - t[0]
         h_target, h_speed, b_target = self._targets(phase)
+        if h_target > self._height:
+            h_speed = max(h_speed, c.climb_speed_mps)  # a hold-off climbs away from a rising deck at full speed
         v_max = c.approach_speed_mps if phase is Phase.APPROACH else c.climb_speed_mps
         # Advance the carried state to now, then extrapolate it along the horizon by the same rule;
         # the horizontal offset follows a trapezoidal speed profile (approach_accel_mps2, v_max).
@@ -203,10 +222,9 @@ class Guidance:
         if phase is Phase.TOUCHDOWN:
             z_min = np.full(t.size, -np.inf)
         limit = None
-        clearance = self._height - self.gear_height_m
-        if phase is Phase.TOUCHDOWN and clearance < c.align_clearance_m:
+        if phase is Phase.TOUCHDOWN and clearance_m < c.align_clearance_m:
             # The cone narrows linearly to align_angle_rad at contact from align_start_angle_rad.
-            frac = max(clearance, 0.0) / c.align_clearance_m
+            frac = max(clearance_m, 0.0) / c.align_clearance_m
             limit = (pad.normal[min(2, t.size - 1)], c.align_angle_rad + frac * (c.align_start_angle_rad - c.align_angle_rad))
         return Reference(np.hstack([ref_p, ref_v]), acc[:-1], z_min, pad.heading_rad, limit)
 
@@ -225,17 +243,28 @@ class Guidance:
     def descent_time_s(self) -> float:
         """Time the committed descent takes from the final height to contact, s."""
         c = self.config
-        return (c.final_height_m - self.gear_height_m) / c.touchdown_speed_mps
+        return self.time_to_contact_s(c.final_height_m - self.gear_height_m)
 
-    def calm_window(self, pad: PadOutlook, thrust_axis: np.ndarray) -> bool:
-        """Whether starting the committed descent now meets the deck at a calm moment (module docstring).
-
-        "Calm" is judged against the UAV's own thrust axis (world unit vector): what matters at
-        contact is the angle between the deck normal and the way the UAV leans (into the wind),
-        not the deck's inclination from the vertical alone.
-        """
+    def time_to_contact_s(self, clearance_m: float) -> float:
+        """Time to contact from a gear clearance (m) in the committed descent, s."""
         c = self.config
-        mismatch = np.arccos(np.clip(pad.normal @ np.asarray(thrust_axis, float), -1.0, 1.0))
+        return max(clearance_m, 0.0) / c.touchdown_speed_mps + c.contact_lag_s
+
+    def mismatch_rad(self, pad: PadOutlook, external_accel_mps2: np.ndarray) -> np.ndarray:
+        """Angle (M,) between the deck normal and the thrust axis the UAV needs to move with the pad.
+
+        The needed axis is along ``a_pad - a_ext + g e_z`` (``external_accel_mps2`` world, the wind's
+        estimated push): what matters at contact is how the UAV must lean then, not the deck's
+        inclination from the vertical alone.
+        """
+        need = pad.accel_mps2 - np.asarray(external_accel_mps2, float) + np.array([0.0, 0.0, GRAVITY_MPS2])
+        need /= np.linalg.norm(need, axis=1, keepdims=True)
+        return np.arccos(np.clip(np.sum(pad.normal * need, axis=1), -1.0, 1.0))
+
+    def calm_window(self, pad: PadOutlook, external_accel_mps2: np.ndarray) -> bool:
+        """Whether starting the committed descent now meets the deck at a calm moment (module docstring)."""
+        c = self.config
+        mismatch = self.mismatch_rad(pad, external_accel_mps2)
         if pad.p_conf < c.timing_p_conf:
             return bool(mismatch[0] <= c.calm_mismatch_rad)
         tau = pad.times_s - pad.times_s[0]

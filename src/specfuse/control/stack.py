@@ -9,6 +9,9 @@ Each cycle runs, in order and timed separately:
              then the tag fixes (each against the estimate at its capture time);
 ``plan``     the supervisor picks the phase from the stack's own estimates, the guidance turns
              it into a reference;
+``svr``      the velocity matcher records the pad's velocity, retrains its SVR in the background
+             and, in ``descend`` and ``touchdown``, shifts the reference toward the SVR's pad velocity
+             by its measured skill (:mod:`specfuse.control.velocity_matching`);
 ``mpc``      the receding-horizon QP (OSQP, warm-started) gives the acceleration to fly;
 ``control``  the geometric attitude controller turns it into four motor thrusts.
 
@@ -31,25 +34,31 @@ from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook, Refe
 from specfuse.control.mpc import MpcConfig, TrackingMpc
 from specfuse.control.pad_tracker import PadTracker, TrackerConfig
 from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
+from specfuse.control.velocity_matching import MatcherConfig, VelocityMatcher
 from specfuse.plan import FlightLimits, Goal, Planner, PlannerConfig, RrtConfig, ThreatMap, VesselGeometry
 from specfuse.predict.base import NotReadyError
 from specfuse.predict.deck import DeckGeometry, DeckPredictor
 from specfuse.predict.methods import method_factory
 from specfuse.scenario import DeckImuSpec
-from specfuse.vehicle.quadrotor import Quadrotor, rotation_matrix
+from specfuse.vehicle.quadrotor import Quadrotor
 from specfuse.vehicle.sensors import SensorFrame
 from specfuse.world.vessel import rotation_matrix as euler_rotation
 
 PREDICTION_SCORE_HORIZON_S = 1.0
 """Horizon at which each cycle's pad forecast is scored (``prediction_error_cm``), s."""
 
-MODULES = ("predict", "estimate", "plan", "mpc", "control", "cycle")
+MODULES = ("predict", "estimate", "plan", "svr", "mpc", "control", "cycle")
 """The timed parts of a cycle, in order; ``cycle`` is their sum."""
 
 
 @dataclass(frozen=True)
 class StackConfig:
-    """Everything the onboard stack is tuned by."""
+    """Everything the onboard stack is tuned by.
+
+    The MPC may ask for 6 m/s^2 upward (3 down, 4 horizontally): close above the paper-sim deck
+    the UAV follows heave accelerations of up to ~3 m/s^2 under downdrafts of ~2 m/s^2, and with
+    4 m/s^2 a rising deck caught up with it (seed 45).
+    """
 
     method: str = "specfuse"
     dt_s: float = 0.02
@@ -59,7 +68,7 @@ class StackConfig:
             q_position=(1000.0, 1000.0, 400.0),
             r_increment=(0.5, 0.5, 0.5),
             accel_min_mps2=(-4.0, -4.0, -3.0),
-            accel_max_mps2=(4.0, 4.0, 4.0),
+            accel_max_mps2=(4.0, 4.0, 6.0),
             solve_period_s=0.02,
         )
     )
@@ -68,6 +77,8 @@ class StackConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     planner: bool = True
+    velocity_matching: bool = True
+    matcher: MatcherConfig = field(default_factory=MatcherConfig)
     planner_horizon_s: float = 15.0
     planner_seed: int = 0
     planner_iterations: int = 200
@@ -116,6 +127,7 @@ class OnboardStack:
         self.guidance = Guidance(config.guidance, gear)
         self.mpc = TrackingMpc(config.mpc)
         self.controller = GeometricController(quad, config.attitude)
+        self.matcher = VelocityMatcher(config.matcher, config.dt_s) if config.velocity_matching else None
         self.planner = None
         if config.planner:
             # Iteration limits, not wall-clock budgets: a simulated trial must not depend on the machine's load.
@@ -126,6 +138,8 @@ class OnboardStack:
                 replan_search_budget_s=math.inf,
             )
             self.planner = Planner(plan_config, np.random.default_rng(config.planner_seed))
+        self.planner_ms: dict[str, list[float]] = {"plan_full": [], "replan": []}
+        """Wall time of each planner call in flight, ms: the first full plan, then each replan."""
         self._vessel = VesselGeometry.usv55(tuple(float(v) for v in geometry.pad_offset_m))
         self._plan = None
         self._next_plan_s = -np.inf
@@ -141,6 +155,20 @@ class OnboardStack:
     def feed_deck(self, t_s: float, sample: np.ndarray) -> None:
         """One deck IMU/GNSS sample as it arrives over the link (also used before take-off)."""
         self.predictor.update(t_s, sample)
+
+    def observe_pad(self, t_s: float) -> None:
+        """Before the flight: show the velocity matcher the pad's velocity at the cycle time ``t_s``.
+
+        In flight each cycle does this; a stack that waits on the deck (or hovers) before its landing
+        calls it every ``dt_s`` so the SVR has a history to learn from when the final approach begins.
+        The velocities are the forecast's, differenced over the controller's step as in the cycle.
+        """
+        if self.matcher is None or not self.predictor.ready:
+            return
+        t0, step = t_s + self.config.actuation_delay_s, self.config.mpc.dt_s
+        h = self.matcher.config.skill_horizon_s
+        pos = self.predictor.forecast(t0 + np.array([0.0, step, h - step, h + step])).pad_mean
+        self.matcher.observe(t0, (pos[1] - pos[0]) / step, (pos[3] - pos[2]) / (2.0 * step))
 
     def start(self, t_s: float, position_m: np.ndarray, velocity_mps: np.ndarray, quaternion: np.ndarray) -> None:
         """Initialise the estimator (from the autopilot's first fix) and begin the approach."""
@@ -172,13 +200,17 @@ class OnboardStack:
         d, a = self.config.actuation_delay_s, self._accel_prev
         state = np.concatenate([est.position_m + est.velocity_mps * d + 0.5 * a * d * d, est.velocity_mps + a * d])
         was = self.supervisor.phase
-        phase = self._supervise(t_s, pad, state[:3], rotation_matrix(est.quaternion)[:, 2], battery_v)
+        clearance = float(state[2] - pad.position_m[0, 2]) - self.guidance.gear_height_m
+        phase = self._supervise(t_s, pad, state[:3], clearance, est.external_accel_mps2, battery_v)
         if was is Phase.APPROACH and phase is not Phase.APPROACH:
             self.guidance.start(state[:3], pad)  # the guidance takes over from wherever the plan left the UAV
-        ref = self.guidance.reference(phase, pad, self.config.mpc.horizon)
+        ref = self.guidance.reference(phase, pad, self.config.mpc.horizon, clearance)
         if phase is Phase.APPROACH and self.planner is not None:
             ref = self._planned(t_s, pad, state, ref)
         t3 = clock()
+        if self.matcher is not None:
+            ref = self._matched(pad, ref, phase)
+        t3b = clock()
         sol = self.mpc.solve(state, self._accel_prev, ref.state, ref.accel_mps2, ref.z_min_m)
         t4 = clock()
         cmd = self.controller.command(
@@ -188,7 +220,7 @@ class OnboardStack:
         self._accel_prev = sol.accel_mps2
         self._collective = float(np.sum(cmd.motor_thrusts_n))
         self._saturated = cmd.saturated
-        ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5))]
+        ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t3b), (t3b, t4), (t4, t5))]
         timings = dict(zip(MODULES, [*ms, sum(ms)]))
         return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], self._pad_1s, pad.p_conf, cmd.saturated, timings)
 
@@ -233,18 +265,45 @@ class OnboardStack:
             mean = self.predictor.mean_pad
             goal = Goal(lambda t: mean(np.atleast_1d(t)) + [0.0, 0.0, hold], 0.3, t_s + 1.0, times[-1])
             t_plan = float(pad.times_s[0])
-            if self._plan is None:
+            first = self._plan is None
+            started = time.perf_counter()
+            if first:
                 result = self.planner.plan(t_plan, state[:3], state[3:], threats, goal, acceleration=self._accel_prev,
                                            yaw_rad=pad.heading_rad)  # fmt: skip
             else:
                 result = self.planner.replan(t_plan, state[:3], state[3:], threats, goal, acceleration=self._accel_prev,
                                              yaw_rad=pad.heading_rad)  # fmt: skip
+            self.planner_ms["plan_full" if first else "replan"].append((time.perf_counter() - started) * 1e3)
             if result.status in ("planned", "replanned", "kept"):
                 self._plan = result.trajectory
         if self._plan is None:
             return ref
         p, v, a, _ = self._plan.sample(pad.times_s[: ref.state.shape[0]])
         return Reference(np.hstack([p, v]), a[:-1], ref.z_min_m, ref.yaw_rad, None)
+
+    def _matched(self, pad: PadOutlook, ref: Reference, phase: Phase) -> Reference:
+        """Feed the matcher this cycle's pad velocity; in the final approach, shift the reference by its correction.
+
+        The correction changes the reference velocity and, by its running integral, the reference
+        position, so the MPC (which weighs position far above velocity) follows it.
+        """
+        assert self.matcher is not None
+        tau = pad.times_s - pad.times_s[0]
+        ahead = np.array([np.interp(self.matcher.config.skill_horizon_s, tau, pad.velocity_mps[:, i]) for i in range(3)])
+        self.matcher.observe(float(pad.times_s[0]), pad.velocity_mps[0], ahead)
+        if phase not in (Phase.DESCEND, Phase.TOUCHDOWN):
+            return ref
+        n = ref.state.shape[0]
+        dv = self.matcher.correction(tau[:n], pad.velocity_mps[:n], pad.normal[:n])
+        if not dv.any():
+            return ref
+        dp = np.vstack([np.zeros(3), np.cumsum(0.5 * (dv[1:] + dv[:-1]) * np.diff(tau[:n])[:, None], axis=0)])
+        return Reference(ref.state + np.hstack([dp, dv]), ref.accel_mps2, ref.z_min_m, ref.yaw_rad, ref.thrust_axis_limit)
+
+    def close(self) -> None:
+        """Stop background workers (the SVR's fitting thread)."""
+        if self.matcher is not None:
+            self.matcher.close()
 
     def _corrected(self, t_s: float, pad: PadOutlook) -> PadOutlook:
         """The outlook with the tag tracker's correction added (the pad in the UAV's own frame)."""
@@ -253,13 +312,13 @@ class OnboardStack:
                           pad.mean_position_m + dp[0], pad.normal, pad.inclination_rad, pad.std_m,
                           pad.heading_rad, pad.p_conf)  # fmt: skip
 
-    def _supervise(self, t_s: float, pad: PadOutlook, position_m: np.ndarray, thrust_axis: np.ndarray,
-                   battery_v: float) -> Phase:  # fmt: skip
+    def _supervise(self, t_s: float, pad: PadOutlook, position_m: np.ndarray, clearance: float,
+                   external_accel_mps2: np.ndarray, battery_v: float) -> Phase:  # fmt: skip
         g = self.guidance
         tau = pad.times_s - pad.times_s[0]
         ahead = tau <= g.descent_time_s() + g.config.calm_lookahead_s
         horizontal_error = float(np.linalg.norm(position_m[:2] - pad.position_m[0, :2]))
-        clearance = float(position_m[2] - pad.position_m[0, 2]) - g.gear_height_m
+        mismatch = g.mismatch_rad(pad, external_accel_mps2)
         inputs = SupervisorInputs(
             t_s=t_s,
             p_conf=pad.p_conf,
@@ -271,7 +330,8 @@ class OnboardStack:
             horizontal_error_m=horizontal_error,
             at_hold_point=g.at_hold_point(position_m, pad),
             at_final_height=g.at_final_height(position_m, pad),
-            calm_window=g.calm_window(pad, thrust_axis),
+            calm_window=g.calm_window(pad, external_accel_mps2),
             clearance_m=clearance,
+            contact_mismatch_rad=float(np.interp(g.time_to_contact_s(clearance), tau, mismatch)),
         )
         return self.supervisor.step(inputs)

@@ -26,8 +26,11 @@ Rules, checked every cycle in this order (the first that fires wins):
 6. Progress: ``approach`` -> ``track`` at the hold point; ``track`` -> ``descend`` when the tag
    is fresh, confidence is high and the horizontal tracking error has stayed small for
    ``settle_s``; ``descend`` -> ``touchdown`` at the final height with a small error and the
-   guidance reporting a calm window; ``touchdown`` -> ``descend`` (hold off) if the error grows
-   above ``abort_error_m`` while still above the commit clearance.
+   guidance reporting a calm window; ``touchdown`` -> ``descend`` (hold off), while still above
+   the commit clearance, if the horizontal error grows above ``abort_error_m`` or the predicted
+   mismatch at contact (deck normal against the thrust axis the UAV will need, see
+   :mod:`specfuse.control.guidance`) above ``abort_mismatch_rad``: the thrust-axis cone of the
+   last centimetres would otherwise trade that lean for a drift off the pad.
 
 The supervisor only decides; the guidance turns the phase into a reference. It is pure logic
 on :class:`SupervisorInputs`, so every rule is tested on its own.
@@ -76,6 +79,7 @@ class SupervisorConfig:
     final_settle_s: float = 0.3
     abort_error_m: float = 0.04
     commit_clearance_m: float = 0.06
+    abort_mismatch_rad: float = math.radians(12.0)
     tag_fresh_s: float = 0.3
 
     def __post_init__(self) -> None:
@@ -100,6 +104,7 @@ class SupervisorInputs:
     at_final_height: bool
     calm_window: bool
     clearance_m: float
+    contact_mismatch_rad: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -207,6 +212,9 @@ class Supervisor:
             if x.horizontal_error_m > c.abort_error_m:
                 self._go(t, Phase.DESCEND, f"hold off: error {x.horizontal_error_m * 100:.1f} cm > "
                          f"{c.abort_error_m * 100:.1f} cm")  # fmt: skip
+            elif x.contact_mismatch_rad > c.abort_mismatch_rad:
+                self._go(t, Phase.DESCEND, f"hold off: deck-thrust mismatch at contact "
+                         f"{math.degrees(x.contact_mismatch_rad):.1f} deg > {math.degrees(c.abort_mismatch_rad):.0f} deg")  # fmt: skip
         return self.phase
 
     def _wave_off_reason(self, x: SupervisorInputs, saturated: bool, ignore_tag: bool = False) -> str:

@@ -36,6 +36,8 @@ _BATTERY_NOISE_V = 0.02
 WORLD_FLIGHT_S = 605.0
 """Flight time every world is realised for (the wind's realisation depends on its length, so a
 fixed length keeps a seed's world the same whatever ``max_flight_s``); flights are capped below it."""
+PRIME_S = 30.0
+"""Pre-flight seconds the stack's velocity matcher observes the pad (its SVR learns from 20 s)."""
 _HOVER_END_S = 3.0
 """A latched battery fail-safe ends the trial after this long in hover (the outcome is known)."""
 
@@ -92,6 +94,7 @@ class TrialResult:
     wall_s: float
     warmup_wall_s: float
     log: TrialLog
+    velocity_matching: dict | None = None
 
     @property
     def success(self) -> bool:
@@ -118,6 +121,7 @@ class TrialResult:
             "failsafe_events": list(self.events),
             "cycle_ms": self.cycle_ms["cycle"],
             "module_ms": {k: v for k, v in self.cycle_ms.items() if k != "cycle"},
+            "velocity_matching": self.velocity_matching,
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
             "wall_s": round(self.wall_s, 3),
             "flight_wall_s": round(self.wall_s - self.warmup_wall_s, 3),
@@ -136,14 +140,22 @@ def _faulty_world(config: TrialConfig, duration_s: float) -> World:
 def run_trial(config: TrialConfig) -> TrialResult:
     """Simulate one landing trial (deterministic for a given config)."""
     wall0 = time.perf_counter()
-    dt = config.stack.dt_s
-    steps = int(round(config.max_flight_s / dt))
-    t_start = config.warmup_s
-    world = _faulty_world(config, t_start + WORLD_FLIGHT_S)
+    world = _faulty_world(config, config.warmup_s + WORLD_FLIGHT_S)
     quad = Quadrotor(config.vehicle)
     geometry = DeckGeometry(world.pad_offset_m, world.imu_offset_m)
     stack = OnboardStack(config.stack, quad, config.scenario.deck_imu, geometry,
                          np.asarray(config.sensors.camera_offset_body_m))  # fmt: skip
+    try:
+        return _fly(config, world, quad, stack, wall0)
+    finally:
+        stack.close()
+
+
+def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack, wall0: float) -> TrialResult:
+    """The trial's timeline (module docstring) with the stack built."""
+    dt = config.stack.dt_s
+    steps = int(round(config.max_flight_s / dt))
+    t_start = config.warmup_s
     sensor_seed, start_seed, battery_seed = np.random.SeedSequence([config.seed, 0x5F]).spawn(3)
     sensors = UavSensors(config.sensors, np.random.default_rng(sensor_seed), dt)
     battery_rng = np.random.default_rng(battery_seed)
@@ -151,7 +163,16 @@ def run_trial(config: TrialConfig) -> TrialResult:
     deck = world.deck_imu()
     arrive = deck.t + config.link_latency_s
     k_deck = int(np.searchsorted(arrive, t_start, side="right"))
-    for i in range(k_deck):
+    # The last PRIME_S before take-off also go through the velocity matcher, one cycle at a time.
+    n_prime = int(round(min(PRIME_S, t_start) / dt))
+    fed = 0
+    for tick in t_start - dt * np.arange(n_prime, 0, -1):
+        k = int(np.searchsorted(arrive, tick, side="right"))
+        for i in range(fed, k):
+            stack.feed_deck(float(deck.t[i]), deck.values[i])
+        fed = k
+        stack.observe_pad(float(tick))
+    for i in range(fed, k_deck):
         stack.feed_deck(float(deck.t[i]), deck.values[i])
     warmup_wall = time.perf_counter() - wall0
 
@@ -249,6 +270,7 @@ def run_trial(config: TrialConfig) -> TrialResult:
         est = np.array([p for _, p in forecasts])[keep]
         if len(est):
             pred_err = float(np.mean(np.linalg.norm(est - truth, axis=1)) * 100.0)
+    timings.update({name: v for name, v in stack.planner_ms.items() if v})  # the planner's own calls
     summary = {
         name: {"median": round(float(np.median(v)), 4), "p99": round(float(np.percentile(v, 99)), 4)}
         for name, v in timings.items()
@@ -266,5 +288,15 @@ def run_trial(config: TrialConfig) -> TrialResult:
         wall_s=time.perf_counter() - wall0,
         warmup_wall_s=warmup_wall,
         log=log,
+        velocity_matching=_matching_summary(stack),
     )
+
+
+def _matching_summary(stack: OnboardStack) -> dict | None:
+    """The velocity matcher's state at the end of the flight: the SVR's weight and both RMS errors."""
+    m = stack.matcher
+    if m is None:
+        return None
+    forecast, svr = m.rmse_mps
+    return {"svr_weight": round(m.weight, 3), "forecast_rmse_mps": round(forecast, 4), "svr_rmse_mps": round(svr, 4)}
 

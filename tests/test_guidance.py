@@ -1,0 +1,53 @@
+"""The landing guidance's touchdown rules on hand-made pad outlooks."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook
+from specfuse.control.supervisor import Phase
+from specfuse.conventions import GRAVITY_MPS2
+
+GEAR = 0.12
+M = 40
+
+
+def outlook(normal_tilt_rad: float = 0.0, accel_x: float = 0.0) -> PadOutlook:
+    """A still pad at the origin, its deck normal tilted about y by ``normal_tilt_rad`` (toward +x)."""
+    t = np.arange(M) * 0.05
+    zeros = np.zeros((M, 3))
+    normal = np.tile([math.sin(normal_tilt_rad), 0.0, math.cos(normal_tilt_rad)], (M, 1))
+    accel = zeros.copy()
+    accel[:, 0] = accel_x
+    return PadOutlook(t, zeros, zeros, accel, zeros, normal, np.full(M, abs(normal_tilt_rad)), np.full((M, 3), 0.01),
+                      0.0, 0.95)  # fmt: skip
+
+
+def test_mismatch_is_against_the_lean_the_wind_and_the_pad_demand():
+    g = Guidance(GuidanceConfig(), GEAR)
+    lean = math.radians(12.0)
+    wind = np.array([-GRAVITY_MPS2 * math.tan(lean), 0.0, 0.0])  # pushes toward -x: the UAV leans toward +x
+    np.testing.assert_allclose(g.mismatch_rad(outlook(lean), wind), 0.0, atol=1e-9)
+    np.testing.assert_allclose(g.mismatch_rad(outlook(-lean), wind), 2 * lean, atol=1e-9)
+    # A pad accelerating toward +x needs the same lean with no wind.
+    np.testing.assert_allclose(g.mismatch_rad(outlook(lean, accel_x=GRAVITY_MPS2 * math.tan(lean)), np.zeros(3)), 0.0,
+                               atol=1e-9)  # fmt: skip
+    assert g.calm_window(outlook(lean), wind) and not g.calm_window(outlook(-lean), wind)
+
+
+def test_the_thrust_cone_acts_on_the_uavs_own_clearance_and_a_hold_off_climbs_at_full_speed():
+    c = GuidanceConfig()
+    g = Guidance(c, GEAR)
+    pad = outlook()
+    g.start(np.array([0.0, 0.0, c.final_height_m]), pad)
+    assert g.reference(Phase.TOUCHDOWN, pad, 30, clearance_m=0.3).thrust_axis_limit is None
+    limit = g.reference(Phase.TOUCHDOWN, pad, 30, clearance_m=0.0).thrust_axis_limit
+    assert limit is not None and limit[1] == pytest.approx(c.align_angle_rad)
+    later = outlook()
+    for k in range(1, 40):  # 2 s of committed descent lower the reference below the deck
+        g.reference(Phase.TOUCHDOWN, replace(later, times_s=later.times_s + 0.05 * k), 30)
+    height = g.reference(Phase.DESCEND, replace(later, times_s=later.times_s + 2.0), 30).state
+    rise = height[1:, 2] - height[:-1, 2]
+    assert rise[0] == pytest.approx(c.climb_speed_mps * 0.05, rel=1e-6)  # not the 0.5 m/s of the descent

@@ -164,8 +164,8 @@ def test_trial_config_is_validated():
 def test_bench_cli_times_every_module_in_a_fresh_process(capsys):
     assert main(["bench", "--flight", "2", "--json"]) == 0
     row = json.loads(capsys.readouterr().out)
-    for name in ("predict", "estimate", "plan", "mpc", "control", "cycle"):
+    for name in ("predict", "estimate", "plan", "svr", "mpc", "control", "cycle", "plan_full"):
         assert 0.0 < row[name]["median"] <= row[name]["p99"]
-    parts = sum(row[name]["median"] for name in ("predict", "estimate", "plan", "mpc", "control"))
+    parts = sum(row[name]["median"] for name in ("predict", "estimate", "plan", "svr", "mpc", "control"))
     assert row["cycle"]["median"] == pytest.approx(parts, rel=0.5)  # medians do not add exactly
     assert row["peak_rss_mb"] > 50.0  # the child's own memory, not zero

@@ -6,6 +6,7 @@ Every error a user can cause ends as one line on stderr and exit code 2.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
@@ -215,7 +216,7 @@ def _prediction_table(result: dict) -> None:
         )
     Console(width=120).print(table)
     if result.get("bound"):
-        typer.echo(f"optimal linear predictor (all six DoF) pad RMS error: {result['bound']['e_p_bound_cm']:.3g} cm")
+        typer.echo(f"optimal linear predictor (all twelve deck channels) pad RMS error: {result['bound']['e_p_bound_cm']:.3g} cm")
 
 
 MethodOpt = Annotated[str, typer.Option(help="Deck predictor of the stack: specfuse, fft-kf, ar, persistence.")]
@@ -337,12 +338,12 @@ def bench(
     flight: Annotated[float, typer.Option(help="Flight time of the timed trial, s.")] = 30.0,
     as_json: JsonOpt = False,
 ) -> None:
-    """Time the onboard loop in a fresh process: median and p99 ms per module, and peak memory."""
+    """Time the onboard loop in a fresh process, paced to the wall clock: median and p99 ms per module, peak memory."""
     from specfuse.sim.timing import onboard_timing
 
     if not flight > 0:
         raise InputError(f"--flight {flight:g} must be positive")
-    config = _trial_config(scenario, "specfuse", seed, flight, 0.0, 1.0, 0.0, 0.0)
+    config = replace(_trial_config(scenario, "specfuse", seed, flight, 0.0, 1.0, 0.0, 0.0), realtime=True)
     result = {"scenario": config.scenario.name, "seed": seed, **onboard_timing(config)}
     if as_json:
         typer.echo(json.dumps(result, indent=2))

@@ -57,6 +57,10 @@ class TrialConfig:
     max_flight_s: float = 60.0
     start_offset_m: tuple[float, float, float] = (-6.0, 2.0, 4.0)
     link_latency_s: float = 0.05
+    realtime: bool = False
+    """Pace the flight to the wall clock (each cycle starts no earlier than its simulated time):
+    background work, such as the SVR's refits every 2 s, then competes with the control cycle as
+    on a vehicle rather than ~5x more often, as in a simulation run as fast as it can."""
 
     def __post_init__(self) -> None:
         checks = (("warmup_s", self.warmup_s, 0.0 <= self.warmup_s <= 3600.0, "in [0, 3600]"),
@@ -205,8 +209,11 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
     touchdown: Touchdown | None = None
     outcome = "timeout"
     battery_hover_since: float | None = None
+    flight_wall0 = time.perf_counter()
     for k in range(steps):
         t = float(grid[k])
+        if config.realtime:
+            time.sleep(max(0.0, flight_wall0 + k * dt - time.perf_counter()))
         normal = pad_truth.rotation[k][:, 2]
         sf = quad.specific_force_body(state, wind_fn(np.array([t]), state[POSITION])[0])
         frame = sensors.sample(t, state, sf, pad_truth.position[k], normal)

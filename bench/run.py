@@ -69,7 +69,7 @@ def markdown(results: dict) -> str:
                 f"| {one['heave_m']:.3f} | {one['pitch_deg']:.2f} | {r['coverage_1sigma']:.2f} "
                 f"| {r['update_ms']['median']:.3f} / {r['update_ms']['p99']:.3f} | {r['forecast_ms']['median']:.3f} / {r['forecast_ms']['p99']:.3f} |"
             )
-        lines += ["", f"Optimal linear predictor from all six DoF (30 s memory): pad RMS error {bound:.2f} cm.", ""]
+        lines += ["", f"Optimal linear predictor from all twelve deck channels (values, gyro rates, accelerations; 30 s memory): pad RMS error {bound:.2f} cm.", ""]
     return "\n".join(lines)
 
 

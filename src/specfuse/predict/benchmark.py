@@ -106,8 +106,9 @@ def _bound_json(bound, horizon_s: float) -> dict:
         "rmse": _per_horizon(bound.horizons_s, bound.dof_rmse_multivariate),
         "rmse_own_past": _per_horizon(bound.horizons_s, bound.dof_rmse),
         "e_p_bound_cm": float(100.0 * bound.pad_rmse_norm[i]),
-        "note": "optimal linear predictor from the noisy past of all six DoF (rmse, e_p_bound_cm) "
-        "or of each DoF alone (rmse_own_past); e_p_bound_cm is an RMS norm, compare with e_p_rms_cm",
+        "note": "optimal linear predictor from the noisy past of all twelve deck channels: six values, three "
+        "gyro rates, three accelerations (rmse, e_p_bound_cm) "
+        "or of each DoF's own values (rmse_own_past); e_p_bound_cm is an RMS norm, compare with e_p_rms_cm",
     }
 
 

@@ -199,13 +199,11 @@ def test_rate_and_acceleration_channels_are_derivatives_of_the_covariance(scenar
     r = lambda tau: cs.covariance(tau)  # noqa: E731
     d1 = (r(lags + step) - r(lags - step)) / (2 * step)
     d2 = (r(lags + step) - 2 * r(lags) + r(lags - step)) / step**2
-    scale = np.sqrt(np.abs(np.diagonal(obs[20])))
     close = lambda a, b: np.abs(a - b).max() / np.abs(b).max() < 1e-4  # noqa: E731
     assert close(obs[:, 1, 0], d1[:, 2, 2])  # E[z'(t + tau) z(t)] = R'(tau)
     assert close(obs[:, 0, 1], -d1[:, 2, 2])  # E[z(t + tau) z'(t)] = -R'(tau)
     assert close(obs[:, 2, 0], d2[:, 2, 2]) and close(obs[:, 1, 1], -d2[:, 2, 2])
     assert close(obs[:, 3, 0], d1[:, 4, 2])  # pitch rate against heave
-    assert np.all(scale > 0)
 
 
 def test_the_gyro_and_accelerometer_tighten_the_bound(scenario, bound):

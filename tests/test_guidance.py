@@ -34,7 +34,8 @@ def test_mismatch_is_against_the_lean_the_wind_and_the_pad_demand():
     # A pad accelerating toward +x needs the same lean with no wind.
     np.testing.assert_allclose(g.mismatch_rad(outlook(lean, accel_x=GRAVITY_MPS2 * math.tan(lean)), np.zeros(3)), 0.0,
                                atol=1e-9)  # fmt: skip
-    assert g.calm_window(outlook(lean), wind) and not g.calm_window(outlook(-lean), wind)
+    square, crossed = outlook(lean), outlook(-lean)
+    assert g.calm_window(square, g.mismatch_rad(square, wind)) and not g.calm_window(crossed, g.mismatch_rad(crossed, wind))
 
 
 def test_the_thrust_cone_acts_on_the_uavs_own_clearance_and_a_hold_off_climbs_at_full_speed():

@@ -10,8 +10,12 @@ class InputError(ValueError):
     """
 
 
-def require_positive_fields(config: object, what: str) -> None:
-    """Raise :class:`InputError` naming the first field of a (data)class instance that is not finite and > 0."""
-    for name, value in vars(config).items():
+def require_positive_fields(config: object, what: str, names: tuple[str, ...] | None = None) -> None:
+    """Raise :class:`InputError` naming the first field of a (data)class instance that is not finite and > 0.
+
+    ``names`` limits the check to those fields (default: all of them).
+    """
+    for name in vars(config) if names is None else names:
+        value = getattr(config, name)
         if not (math.isfinite(value) and value > 0):
             raise InputError(f"{what}: {name}={value!r} is invalid; it must be finite and > 0")

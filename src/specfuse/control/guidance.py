@@ -261,10 +261,13 @@ class Guidance:
         need /= np.linalg.norm(need, axis=1, keepdims=True)
         return np.arccos(np.clip(np.sum(pad.normal * need, axis=1), -1.0, 1.0))
 
-    def calm_window(self, pad: PadOutlook, external_accel_mps2: np.ndarray) -> bool:
-        """Whether starting the committed descent now meets the deck at a calm moment (module docstring)."""
+    def calm_window(self, pad: PadOutlook, mismatch_rad: np.ndarray) -> bool:
+        """Whether starting the committed descent now meets the deck at a calm moment (module docstring).
+
+        ``mismatch_rad`` (M,) is :meth:`mismatch_rad` of this outlook (the caller has it already).
+        """
         c = self.config
-        mismatch = self.mismatch_rad(pad, external_accel_mps2)
+        mismatch = mismatch_rad
         if pad.p_conf < c.timing_p_conf:
             return bool(mismatch[0] <= c.calm_mismatch_rad)
         tau = pad.times_s - pad.times_s[0]

@@ -330,7 +330,7 @@ class OnboardStack:
             horizontal_error_m=horizontal_error,
             at_hold_point=g.at_hold_point(position_m, pad),
             at_final_height=g.at_final_height(position_m, pad),
-            calm_window=g.calm_window(pad, external_accel_mps2),
+            calm_window=g.calm_window(pad, mismatch),
             clearance_m=clearance,
             contact_mismatch_rad=float(np.interp(g.time_to_contact_s(clearance), tau, mismatch)),
         )

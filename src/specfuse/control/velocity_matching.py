@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from specfuse.control.svr import PadVelocitySvr, SvrConfig, velocity_correction
-from specfuse.errors import InputError
+from specfuse.errors import require_positive_fields
 
 
 @dataclass(frozen=True)
@@ -43,10 +43,7 @@ class MatcherConfig:
     skill_min_s: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("skill_horizon_s", "skill_memory_s", "skill_min_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise InputError(f"velocity matching: {name}={value!r} is invalid; it must be finite and > 0")
+        require_positive_fields(self, "velocity matching", ("skill_horizon_s", "skill_memory_s", "skill_min_s"))
 
 
 class VelocityMatcher:

@@ -166,6 +166,8 @@ def test_bench_cli_times_every_module_in_a_fresh_process(capsys):
     row = json.loads(capsys.readouterr().out)
     for name in ("predict", "estimate", "plan", "svr", "mpc", "control", "cycle", "plan_full"):
         assert 0.0 < row[name]["median"] <= row[name]["p99"]
-    parts = sum(row[name]["median"] for name in ("predict", "estimate", "plan", "svr", "mpc", "control"))
-    assert row["cycle"]["median"] == pytest.approx(parts, rel=0.5)  # medians do not add exactly
+    # Each cycle is the sum of its parts, so its median is at least each part's (and, but for the
+    # slowest percent of cycles, at most the sum of their p99s), however loaded the machine is.
+    parts = ("predict", "estimate", "plan", "svr", "mpc", "control")
+    assert max(row[name]["median"] for name in parts) <= row["cycle"]["median"] <= sum(row[name]["p99"] for name in parts)
     assert row["peak_rss_mb"] > 50.0  # the child's own memory, not zero

@@ -29,7 +29,7 @@ from specfuse.control.stack import StackConfig  # noqa: E402
 from specfuse.predict.benchmark import parse_seeds  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
 from specfuse.sim.campaign import run_campaign, summarise  # noqa: E402
-from specfuse.sim.trial import TrialConfig, run_trial  # noqa: E402
+from specfuse.sim.trial import MAX_FLIGHT_S, TrialConfig, run_trial  # noqa: E402
 
 HERE = Path(__file__).parent
 PAPER = {"success_rate": 0.988, "mean_deviation_cm": 4.8, "prediction_error_cm": 3.2, "latency_ms": 82.0, "peak_ram_mb": 268.0}
@@ -44,11 +44,20 @@ def _paired(with_rows: list[dict], without_rows: list[dict], key: str) -> dict:
     return {"seeds": len(both), "with": mean(a), "without": mean(b)}
 
 
+def _patience(rows: list[dict], within_s: float = 60.0) -> dict:
+    """Success within ``within_s`` of flight (the same trials cut short there), and the landing times."""
+    times = sorted(r["landing_time_s"] for r in rows if r["success"])
+    pick = lambda q: round(times[min(len(times) - 1, int(q * len(times)))], 1) if times else None  # noqa: E731
+    quick = sum(t <= within_s for t in times)
+    return {"within_s": within_s, "success_rate_within": round(quick / len(rows), 4) if rows else None,
+            "landing_time_s": {"median": pick(0.5), "p90": pick(0.9), "max": times[-1] if times else None}}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1-50")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--max-time", type=float, default=60.0)
+    ap.add_argument("--max-time", type=float, default=MAX_FLIGHT_S)
     ap.add_argument("--no-planner", action="store_true", help="Approach by the level straight line instead of HPO-RRT*.")
     ap.add_argument("--tag", default="", help="Suffix of the output files (e.g. -200).")
     ap.add_argument("--compare-svr", action=argparse.BooleanOptionalAction, default=True,
@@ -61,6 +70,7 @@ def main() -> None:
     rows = run_campaign(base, seeds, workers=args.workers, out=HERE / f"landing{args.tag}.jsonl")  # resumable
     campaign_s = time.perf_counter() - t0
     summary = summarise(rows)
+    summary["patience"] = _patience(rows)
     without = None
     if args.compare_svr:
         plain = replace(base, stack=replace(stack, velocity_matching=False))
@@ -84,12 +94,17 @@ def main() -> None:
     }
     (HERE / f"landing{args.tag}.json").write_text(json.dumps(result, indent=2) + "\n")
     s = summary
+    p, lt = s["patience"], s["patience"]["landing_time_s"]
     lines = [
         f"# Landing benchmark (paper-sim, seeds {args.seeds}, `python bench/landing.py`)",
+        "",
+        f"Each trial flies after 300 s of deck history and is called off after {args.max_time:g} s of flight.",
         "",
         "| figure | SpecFuse (ours, measured) | paper |",
         "|---|---|---|",
         f"| success rate | {s['success_rate']:.1%} ({s['trials']} trials) | {PAPER['success_rate']:.1%} (2,000) |",
+        f"| success within {p['within_s']:g} s of flight (the same trials cut short there) | {p['success_rate_within']:.1%} | - |",
+        f"| landing time of the successes, s: median / 90th percentile / longest | {lt['median']} / {lt['p90']} / {lt['max']} | - |",
         f"| mean landing deviation, cm (landed trials) | {s['mean_deviation_cm']} ({s['landed']} landed) | {PAPER['mean_deviation_cm']} |",
         f"| max attitude error at touchdown, deg | {s['max_attitude_error_deg']} | < 10 (criterion) |",
         f"| mean touchdown normal / tangential speed, m/s | {s['mean_touchdown_rel_speed_mps']} / {s['mean_touchdown_tangential_speed_mps']} | - |",

@@ -222,7 +222,7 @@ def _prediction_table(result: dict) -> None:
 MethodOpt = Annotated[str, typer.Option(help="Deck predictor of the stack: specfuse, fft-kf, ar, persistence.")]
 
 
-def _trial_config(scenario: str, method: str, seed: int, max_time: float, gust: float, battery_soc: float,
+def _trial_config(scenario: str, method: str, seed: int, max_time: float | None, gust: float, battery_soc: float,
                   tag_loss: float, deck_list: float, planner: bool = True, svr: bool = True):  # fmt: skip
     """A TrialConfig from CLI options (degrees converted here)."""
     from specfuse.control.stack import StackConfig
@@ -232,14 +232,16 @@ def _trial_config(scenario: str, method: str, seed: int, max_time: float, gust: 
 
     if method not in METHODS:
         raise InputError(f"--method {method!r} is not one of {', '.join(METHODS)}")
-    if not max_time > 0:
+    if max_time is not None and not max_time > 0:
         raise InputError(f"--max-time {max_time:g} must be positive")
     faults = Faults(gust_peak_mps=gust, battery_soc=battery_soc, tag_loss_s=tag_loss, deck_list_rad=np.radians(deck_list))
     stack = StackConfig(method=method, planner=planner, velocity_matching=svr)
-    return TrialConfig(load_scenario(scenario), seed, stack, faults=faults, max_flight_s=max_time)
+    patience = {} if max_time is None else {"max_flight_s": max_time}
+    return TrialConfig(load_scenario(scenario), seed, stack, faults=faults, **patience)
 
 
-MaxTimeOpt = Annotated[float, typer.Option(help="Longest flight before the trial is called off, s.")]
+MaxTimeOpt = Annotated[Optional[float], typer.Option(
+    help="Longest flight before the trial is called off, s (default: the trial's patience, 180 s).")]
 GustOpt = Annotated[float, typer.Option(help="Fault: a 1-cosine gust of this peak (m/s) from the start of the descent.")]
 SocOpt = Annotated[float, typer.Option(help="Fault: battery state of charge at take-off (0-1].")]
 TagLossOpt = Annotated[float, typer.Option(help="Fault: the camera sees nothing for this long (s) from the descent.")]
@@ -255,7 +257,7 @@ def land(
     seed: SeedOpt = 1,
     as_json: JsonOpt = False,
     plot: PlotOpt = None,
-    max_time: MaxTimeOpt = 60.0,
+    max_time: MaxTimeOpt = None,
     gust: GustOpt = 0.0,
     battery_soc: SocOpt = 1.0,
     tag_loss: TagLossOpt = 0.0,
@@ -293,7 +295,7 @@ def campaign(
     workers: Annotated[int, typer.Option(min=0, help="Processes (0: one per core).")] = 0,
     out: Annotated[Optional[Path], typer.Option(help="JSON-lines results file; seeds already in it are skipped.")] = None,
     as_json: JsonOpt = False,
-    max_time: MaxTimeOpt = 60.0,
+    max_time: MaxTimeOpt = None,
     planner: PlannerOpt = True,
     svr: SvrOpt = True,
 ) -> None:
@@ -366,9 +368,9 @@ def demo(
     """The main job on the embedded defaults: a short landing campaign on paper-sim, with figures."""
     out.mkdir(parents=True, exist_ok=True)
     sea(scenario="paper-sim", duration=300.0, seed=1, as_json=False, plot=out / "sea.png", export=None)
-    campaign(scenario="paper-sim", method="specfuse", seeds=seeds, workers=0, out=None, as_json=False, max_time=60.0,
+    campaign(scenario="paper-sim", method="specfuse", seeds=seeds, workers=0, out=None, as_json=False, max_time=None,
              planner=True, svr=True)  # fmt: skip
-    land(scenario="paper-sim", method="specfuse", seed=5, as_json=False, plot=out / "landing.png", max_time=60.0,
+    land(scenario="paper-sim", method="specfuse", seed=5, as_json=False, plot=out / "landing.png", max_time=None,
          gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=True, svr=True)  # fmt: skip
     typer.echo(f"figures written to {out / 'sea.png'} and {out / 'landing.png'}")
 

@@ -36,6 +36,10 @@ _BATTERY_NOISE_V = 0.02
 WORLD_FLIGHT_S = 605.0
 """Flight time every world is realised for (the wind's realisation depends on its length, so a
 fixed length keeps a seed's world the same whatever ``max_flight_s``); flights are capped below it."""
+MAX_FLIGHT_S = 180.0
+"""Default patience: the longest flight before a trial is called off (``timeout``). The X40 hovers
+on 11 A from its 5 A h pack, about 27 min, so 3 min of waiting for a calm deck costs 11 % of it; a
+real vehicle would wait while its battery fail-safe allows, a simulated campaign needs an end."""
 PRIME_S = 30.0
 """Pre-flight seconds the stack's velocity matcher observes the pad (its SVR learns from 20 s)."""
 _HOVER_END_S = 3.0
@@ -54,7 +58,7 @@ class TrialConfig:
     faults: Faults = field(default_factory=Faults)
     limits: TouchdownLimits = field(default_factory=TouchdownLimits)
     warmup_s: float = 300.0
-    max_flight_s: float = 60.0
+    max_flight_s: float = MAX_FLIGHT_S
     start_offset_m: tuple[float, float, float] = (-6.0, 2.0, 4.0)
     link_latency_s: float = 0.05
     realtime: bool = False

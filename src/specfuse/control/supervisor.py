@@ -63,7 +63,13 @@ _CLOSE_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
 
 @dataclass(frozen=True)
 class SupervisorConfig:
-    """Thresholds of the fail-safe rules (SI; angles in rad)."""
+    """Thresholds of the fail-safe rules (SI; angles in rad).
+
+    ``abort_error_m`` leaves 2 cm of the 5 cm envelope for the drift of the last centimetres, where
+    nothing aborts: with 4 cm, 5 of paper-sim seeds 1-200 touched down 5.05-6.59 cm from the pad
+    centre; with 3 cm those five landed inside the envelope, and seeds 19 and 21 waited out the
+    180 s instead (a wait is a failure the fail-safe may choose; a bad touchdown is not).
+    """
 
     battery_min_v: float = 21.0
     p_conf_min: float = 0.80
@@ -77,7 +83,7 @@ class SupervisorConfig:
     track_error_m: float = 0.08
     final_error_m: float = 0.035
     final_settle_s: float = 0.3
-    abort_error_m: float = 0.04
+    abort_error_m: float = 0.03
     commit_clearance_m: float = 0.06
     abort_mismatch_rad: float = math.radians(12.0)
     tag_fresh_s: float = 0.3

@@ -52,7 +52,10 @@ class EstimatorConfig:
     gnss_noise_m, gnss_vertical_noise_m, gnss_velocity_noise_mps : float
         GNSS noise per axis: horizontal and vertical position, m, and velocity, m/s.
     disturbance_tau_s : float
-        Time constant of the low-pass on the external acceleration, s.
+        Time constant of the low-pass on the external acceleration, s. The attitude controller
+        cancels this estimate, so its lag is the lag of the gust rejection: in the final phases of
+        paper-sim seeds 1 and 44, 0.1 s instead of 0.3 s cut the RMS horizontal error to the pad
+        from 2.8 to 2.3 cm and from 3.5 to 3.1 cm (0.05 s gained nothing more).
     history_s : float
         How far back a delayed measurement can be applied, s.
     motor_time_constant_s : float
@@ -70,7 +73,7 @@ class EstimatorConfig:
     gnss_noise_m: float = 0.02
     gnss_vertical_noise_m: float = 0.03
     gnss_velocity_noise_mps: float = 0.05
-    disturbance_tau_s: float = 0.3
+    disturbance_tau_s: float = 0.1
     history_s: float = 1.0
     motor_time_constant_s: float = 0.04
     mass_kg: float = 1.8

@@ -33,7 +33,8 @@ Kernel
     and the hand evaluation stays exact.
 
 Execution
-    Fitting (~30 ms for ~300 rows and 10 models) runs on one background worker thread, at a
+    Fitting (10 models; about 90 ms on the default 400 rows, measured in a trial and alone on a
+    2-vCPU host; it grows ~n^2) runs on one background worker thread, at a
     lower priority (``worker_nice``); libsvm releases the GIL, so the control thread keeps
     running (it can still wait for the GIL while scikit-learn checks its inputs, ~0.4 ms per
     model). ``maybe_retrain`` only copies the history and submits the job; the finished

@@ -28,11 +28,12 @@ from pathlib import Path  # noqa: E402
 from specfuse.control.stack import StackConfig  # noqa: E402
 from specfuse.predict.benchmark import parse_seeds  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
-from specfuse.sim.campaign import run_campaign, summarise  # noqa: E402
+from specfuse.sim.campaign import done_seeds, run_campaign, summarise  # noqa: E402
 from specfuse.sim.trial import MAX_FLIGHT_S, TrialConfig, run_trial  # noqa: E402
 
 HERE = Path(__file__).parent
-PAPER = {"success_rate": 0.988, "mean_deviation_cm": 4.8, "prediction_error_cm": 3.2, "latency_ms": 82.0, "peak_ram_mb": 268.0}
+PAPER = {"success_rate": 0.988, "mean_deviation_cm": 4.8, "prediction_error_cm": 3.2, "latency_ms": 82.0, "peak_ram_mb": 268.0,
+         "plan_ms": 41.7}
 
 
 def _paired(with_rows: list[dict], without_rows: list[dict], key: str) -> dict:
@@ -66,8 +67,10 @@ def main() -> None:
     seeds = parse_seeds(args.seeds)
     stack = StackConfig(planner=not args.no_planner)
     base = TrialConfig(load_scenario("paper-sim"), seeds[0], stack=stack, max_flight_s=args.max_time)
+    results = HERE / f"landing{args.tag}.jsonl"
+    flown = len(set(seeds) - done_seeds(results))
     t0 = time.perf_counter()
-    rows = run_campaign(base, seeds, workers=args.workers, out=HERE / f"landing{args.tag}.jsonl")  # resumable
+    rows = run_campaign(base, seeds, workers=args.workers, out=results)  # resumable
     campaign_s = time.perf_counter() - t0
     summary = summarise(rows)
     summary["patience"] = _patience(rows)
@@ -84,7 +87,8 @@ def main() -> None:
         "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                     "cores": os.cpu_count()},  # fmt: skip
         "seeds": args.seeds,
-        "campaign_wall_s": round(campaign_s, 1),
+        # Wall time of the trials flown by this invocation (the others were read back from the .jsonl).
+        "campaign": {"trials_flown": flown, "wall_s": round(campaign_s, 1) if flown else None},
         "summary": summary,
         "summary_without_svr": without,
         "trial_30s_wall_s": {"with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
@@ -99,6 +103,8 @@ def main() -> None:
         f"# Landing benchmark (paper-sim, seeds {args.seeds}, `python bench/landing.py`)",
         "",
         f"Each trial flies after 300 s of deck history and is called off after {args.max_time:g} s of flight.",
+        f"Timings come from inside the trials, which run as fast as they can, {args.workers} in parallel on "
+        f"{os.cpu_count()} cores (`specfuse bench` paces one trial to the wall clock instead: bench/onboard.json).",
         "",
         "| figure | SpecFuse (ours, measured) | paper |",
         "|---|---|---|",
@@ -110,6 +116,7 @@ def main() -> None:
         f"| mean touchdown normal / tangential speed, m/s | {s['mean_touchdown_rel_speed_mps']} / {s['mean_touchdown_tangential_speed_mps']} | - |",
         f"| pad prediction error at 1 s, cm | {s['mean_prediction_error_cm']} | {PAPER['prediction_error_cm']} |",
         f"| control cycle median / worst p99, ms | {s['cycle_ms_median']} / {s['cycle_ms_p99_max']} | {PAPER['latency_ms']} (latency, Orin NX) |",
+        f"| planner: first full plan / replan, ms (median over the trials of each one's median) | {s['plan_full_ms_median']} / {s['replan_ms_median']} | {PAPER['plan_ms']} (HPO-RRT*, Orin NX) |",
         f"| one trial's wall time, s: whole / closed-loop flight alone ({result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",

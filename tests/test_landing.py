@@ -15,7 +15,7 @@ import pytest
 from specfuse.cli import main
 from specfuse.errors import InputError
 from specfuse.scenario import load_scenario
-from specfuse.sim.campaign import done_seeds, run_campaign
+from specfuse.sim.campaign import done_seeds, run_campaign, summarise
 from specfuse.sim.faults import Faults
 from specfuse.sim.touchdown import evaluate_touchdown
 from specfuse.sim.trial import TrialConfig, run_trial
@@ -127,6 +127,12 @@ def test_campaign_appends_results_and_resumes(tmp_path):
     assert [r["seed"] for r in rows] == [4, 5]
     assert rows[0] == first[0]  # seed 4 was read back, not flown again
     assert done_seeds(out) == {4, 5}
+    summary = summarise(rows)
+    assert summary["trials"] == 2 and summary["outcomes"] == {"timeout": 2}
+    # Both trials planned their approach: the summary carries the planner's own call times.
+    full = sorted(r["module_ms"]["plan_full"]["median"] for r in rows)
+    assert summary["plan_full_ms_median"] == pytest.approx(sum(full) / 2, abs=1e-4)
+    assert summary["replan_ms_median"] > 0
 
 
 def test_land_cli_prints_one_json_object(capsys, tmp_path):

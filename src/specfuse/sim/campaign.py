@@ -102,6 +102,9 @@ def summarise(rows: list[dict]) -> dict:
         outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
     cycles = [r["cycle_ms"]["median"] for r in rows]
     p99 = [r["cycle_ms"]["p99"] for r in rows]
+    # Each trial plans once in full, then replans: the median over trials of each trial's median.
+    planner = {key: [r["module_ms"][key]["median"] for r in rows if key in r.get("module_ms", {})]
+               for key in ("plan_full", "replan")}  # fmt: skip
     return {
         "trials": n,
         "success_rate": round(sum(r["success"] for r in rows) / n, 4) if n else None,
@@ -115,5 +118,6 @@ def summarise(rows: list[dict]) -> dict:
         "mean_prediction_error_cm": mean("prediction_error_cm", rows),
         "cycle_ms_median": round(float(np.median(cycles)), 4) if cycles else None,
         "cycle_ms_p99_max": round(float(np.max(p99)), 4) if p99 else None,
+        **{f"{key}_ms_median": round(float(np.median(v)), 4) if v else None for key, v in planner.items()},
         "outcomes": outcomes,
     }

@@ -121,12 +121,18 @@ def test_touchdown_holds_off_when_error_grows_but_not_once_committed():
     t = at_touchdown(sup)
     assert run(sup, t, t + 0.1, horizontal_error_m=0.06, clearance_m=0.2) is Phase.DESCEND
     assert "hold off" in sup.events[-1].reason
-    # The threshold leaves 2 cm of the 5 cm envelope for the drift of the last centimetres.
+    # At the commit clearance the limit leaves 2 cm of the 5 cm envelope for the drift of the last
+    # centimetres; higher up, where the controller has time to correct, it is wider.
     sup1 = Supervisor()
     t = at_touchdown(sup1)
-    assert run(sup1, t, t + 0.1, horizontal_error_m=0.028, clearance_m=0.2) is Phase.TOUCHDOWN
-    assert run(sup1, t + 0.1, t + 0.2, horizontal_error_m=0.032, clearance_m=0.2) is Phase.DESCEND
+    assert run(sup1, t, t + 0.1, horizontal_error_m=0.028, clearance_m=0.07) is Phase.TOUCHDOWN
+    assert run(sup1, t + 0.1, t + 0.2, horizontal_error_m=0.032, clearance_m=0.07) is Phase.DESCEND
     assert "3.2 cm > 3.0 cm" in sup1.events[-1].reason
+    sup3 = Supervisor()
+    t = at_touchdown(sup3)
+    assert run(sup3, t, t + 0.1, horizontal_error_m=0.038, clearance_m=0.36) is Phase.TOUCHDOWN
+    assert run(sup3, t + 0.1, t + 0.2, horizontal_error_m=0.038, clearance_m=0.2) is Phase.DESCEND
+    assert "3.8 cm > 3.5 cm" in sup3.events[-1].reason
     sup2 = Supervisor()
     t = at_touchdown(sup2)
     # Legs 3 cm above the deck: nothing aborts any more, not even low confidence.

@@ -27,7 +27,8 @@ Rules, checked every cycle in this order (the first that fires wins):
    is fresh, confidence is high and the horizontal tracking error has stayed small for
    ``settle_s``; ``descend`` -> ``touchdown`` at the final height with a small error and the
    guidance reporting a calm window; ``touchdown`` -> ``descend`` (hold off), while still above
-   the commit clearance, if the horizontal error grows above ``abort_error_m`` or the predicted
+   the commit clearance, if the horizontal error grows above its limit (``abort_error_m`` at the
+   commit clearance, ``abort_error_slope`` more per metre above it) or the predicted
    mismatch at contact (deck normal against the thrust axis the UAV will need, see
    :mod:`specfuse.control.guidance`) above ``abort_mismatch_rad``: the thrust-axis cone of the
    last centimetres would otherwise trade that lean for a drift off the pad.
@@ -69,6 +70,10 @@ class SupervisorConfig:
     nothing aborts: with 4 cm, 5 of paper-sim seeds 1-200 touched down 5.05-6.59 cm from the pad
     centre; with 3 cm those five landed inside the envelope, and seeds 19 and 21 waited out the
     180 s instead (a wait is a failure the fail-safe may choose; a bad touchdown is not).
+    Higher up the controller still has time to correct, so the limit grows by ``abort_error_slope``
+    (m of error per m of clearance above ``commit_clearance_m``): 4.1 cm where the descent starts,
+    38 cm above the deck. With 3 cm throughout, 14 of the 20 hold-offs on the error in the seeds that
+    timed out (16, 21, 44) came in the first 0.1 s of the descent, 35-41 cm up, at 3.0-4.1 cm.
     """
 
     battery_min_v: float = 21.0
@@ -84,6 +89,7 @@ class SupervisorConfig:
     final_error_m: float = 0.035
     final_settle_s: float = 0.3
     abort_error_m: float = 0.03
+    abort_error_slope: float = 1.0 / 30.0
     commit_clearance_m: float = 0.06
     abort_mismatch_rad: float = math.radians(12.0)
     tag_fresh_s: float = 0.3
@@ -215,9 +221,10 @@ class Supervisor:
                 self._go(t, Phase.TOUCHDOWN, "calm deck ahead, error within "
                          f"{c.final_error_m * 100:.1f} cm")  # fmt: skip
         elif self.phase is Phase.TOUCHDOWN:
-            if x.horizontal_error_m > c.abort_error_m:
+            error_limit = c.abort_error_m + c.abort_error_slope * max(0.0, x.clearance_m - c.commit_clearance_m)
+            if x.horizontal_error_m > error_limit:
                 self._go(t, Phase.DESCEND, f"hold off: error {x.horizontal_error_m * 100:.1f} cm > "
-                         f"{c.abort_error_m * 100:.1f} cm")  # fmt: skip
+                         f"{error_limit * 100:.1f} cm")  # fmt: skip
             elif x.contact_mismatch_rad > c.abort_mismatch_rad:
                 self._go(t, Phase.DESCEND, f"hold off: deck-thrust mismatch at contact "
                          f"{math.degrees(x.contact_mismatch_rad):.1f} deg > {math.degrees(c.abort_mismatch_rad):.0f} deg")  # fmt: skip

@@ -130,7 +130,7 @@ def test_campaign_appends_results_and_resumes(tmp_path):
     summary = summarise(rows)
     assert summary["trials"] == 2 and summary["outcomes"] == {"timeout": 2}
     # Both trials planned their approach: the summary carries the planner's own call times.
-    full = sorted(r["module_ms"]["plan_full"]["median"] for r in rows)
+    full = [r["module_ms"]["plan_full"]["median"] for r in rows]
     assert summary["plan_full_ms_median"] == pytest.approx(sum(full) / 2, abs=1e-4)
     assert summary["replan_ms_median"] > 0
 

@@ -95,7 +95,10 @@ class SupervisorConfig:
     tag_fresh_s: float = 0.3
 
     def __post_init__(self) -> None:
-        require_positive_fields(self, "supervisor")
+        require_positive_fields(self, "supervisor", tuple(n for n in vars(self) if n != "abort_error_slope"))
+        if not (math.isfinite(self.abort_error_slope) and self.abort_error_slope >= 0.0):
+            raise InputError(f"supervisor: abort_error_slope={self.abort_error_slope!r} is invalid; "
+                             "it must be >= 0 (0: one limit at every height)")
         if self.p_conf_min >= 1.0:
             raise InputError(f"supervisor: p_conf_min={self.p_conf_min!r} is invalid; it must be < 1")
 

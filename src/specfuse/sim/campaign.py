@@ -103,7 +103,7 @@ def summarise(rows: list[dict]) -> dict:
     cycles = [r["cycle_ms"]["median"] for r in rows]
     p99 = [r["cycle_ms"]["p99"] for r in rows]
     # Each trial plans once in full, then replans: the median over trials of each trial's median.
-    planner = {key: [r["module_ms"][key]["median"] for r in rows if key in r.get("module_ms", {})]
+    planner = {key: [r["module_ms"][key]["median"] for r in rows if key in r["module_ms"]]
                for key in ("plan_full", "replan")}  # fmt: skip
     return {
         "trials": n,

@@ -185,6 +185,23 @@ def test_model_swaps_in_whole():
     svr.close()
 
 
+def test_each_observation_moves_the_prediction():
+    """predict evaluates the kernels once per observation: a second call in the same cycle reuses
+    them, a new observation does not."""
+    _, noisy = sea(5, 30.0)
+    svr = fed(SvrConfig(), noisy[:1200])
+    svr.retrain_now()
+    tau = np.array([0.0, svr.config.horizons_s[-1]])
+    first = svr.predict(tau)
+    assert np.array_equal(svr.predict(tau), first)
+    svr.observe(1200 * DT, noisy[1200])
+    moved = svr.predict(tau)
+    expected = svr.model.velocities(svr.latest_features())[:, -1]
+    assert np.array_equal(moved[1, :2], expected) and np.array_equal(moved[0, :2], noisy[1200, :2])
+    assert not np.array_equal(moved, first)
+    svr.close()
+
+
 def test_same_data_same_model():
     _, noisy = sea(4, 25.0)
     a, b = fed(SvrConfig(), noisy), fed(SvrConfig(), noisy)

@@ -42,6 +42,7 @@ import numpy as np
 from specfuse.control.supervisor import Phase
 from specfuse.conventions import GRAVITY_MPS2
 from specfuse.errors import require_positive_fields
+from specfuse.numerics import uniform_gradient
 
 
 @dataclass(frozen=True)
@@ -128,11 +129,12 @@ def _trapezoid_speed(speed: float, dist: float, v_max: float, accel: float, dt: 
 
 def _trapezoid_travel(speed: float, dist: float, v_max: float, accel: float, steps: np.ndarray) -> np.ndarray:
     """Distance covered after each of the ``steps`` (s) along the same profile, starting at 0."""
-    out = np.zeros(steps.size + 1)
-    for k, dt in enumerate(steps.tolist()):
-        speed = _trapezoid_speed(speed, dist - out[k], v_max, accel, dt)
-        out[k + 1] = min(out[k] + speed * dt, dist)
-    return out
+    out, done = [0.0], 0.0
+    for dt in steps.tolist():  # plain floats: a Python loop over numpy scalars costs 3x more
+        speed = _trapezoid_speed(speed, dist - done, v_max, accel, dt)
+        done = min(done + speed * dt, dist)
+        out.append(done)
+    return np.array(out)
 
 
 class Guidance:
@@ -215,7 +217,7 @@ class Guidance:
         base_z = blend * pos[:, 2] + (1.0 - blend) * pad.mean_position_m[: t.size, 2]
         ref_p = np.column_stack([pos[:, :2] + offset, base_z + height])
         dt = float(t[1] - t[0])
-        ref_v = np.gradient(ref_p, dt, axis=0)
+        ref_v = uniform_gradient(ref_p, dt)
         acc = pad.accel_mps2[: t.size].copy()
         acc[:, 2] *= blend
         z_min = pos[:, 2] + self.gear_height_m + c.deck_margin_m

@@ -35,6 +35,7 @@ from specfuse.control.mpc import MpcConfig, TrackingMpc
 from specfuse.control.pad_tracker import PadTracker, TrackerConfig
 from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
 from specfuse.control.velocity_matching import MatcherConfig, VelocityMatcher
+from specfuse.numerics import uniform_gradient
 from specfuse.plan import FlightLimits, Goal, Planner, PlannerConfig, RrtConfig, ThreatMap, VesselGeometry
 from specfuse.predict.base import NotReadyError
 from specfuse.predict.deck import DeckGeometry, DeckPredictor
@@ -241,8 +242,8 @@ class OnboardStack:
         self._raw_pad_now, self._pad_1s = f.pad_mean[0], f.pad_mean[-1]
         pos = f.pad_mean[1:-1]
         dt = self.config.mpc.dt_s
-        vel = np.gradient(pos, dt, axis=0)
-        acc = np.gradient(vel, dt, axis=0)
+        vel = uniform_gradient(pos, dt)
+        acc = uniform_gradient(vel, dt)
         att = f.attitude_mean[1:-1]
         normal = euler_rotation(att[:, 0], att[:, 1], att[:, 2])[:, :, 2]
         incl = np.arccos(np.clip(normal[:, 2], -1.0, 1.0))

@@ -348,6 +348,7 @@ class PadVelocitySvr:
         self._t_last: float | None = None
         self._last_retrain_s: float | None = None
         self._future: Future | None = None
+        self._latest: tuple[SvrModel, np.ndarray] | None = None  # the model's velocities at the latest features
 
     def observe(self, t_s: float, pad_velocity_world: np.ndarray) -> None:
         """Record the pad's velocity (3,) world ENU m/s at ``t_s`` (only x, y are used)."""
@@ -377,6 +378,7 @@ class PadVelocitySvr:
         self._head = head
         self._count += steps
         self._t_last = float(t_s)
+        self._latest = None
 
     def history(self) -> np.ndarray:
         """The stored ``(vx, vy)`` history, oldest first, (T, 2) m/s (a copy)."""
@@ -474,7 +476,10 @@ class PadVelocitySvr:
         tau = np.asarray(tau_s, float)
         if tau.ndim != 1 or not np.all((tau >= 0.0) & (tau < np.inf)):
             raise InputError("svr: tau_s must be a 1-D array of finite times >= 0")
-        v = model.velocities(self.latest_features())
+        latest = self._latest  # a cycle that predicts twice evaluates the kernels once
+        if latest is None or latest[0] is not model:
+            latest = self._latest = (model, model.velocities(self.latest_features()))
+        v = latest[1]
         now = self._buf[self._head]
         out = np.zeros((tau.size, 3))
         out[:, 0] = np.interp(tau, self._grid, np.concatenate([[now[0]], v[0]]))

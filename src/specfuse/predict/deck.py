@@ -103,6 +103,7 @@ class _Trend:
     sloped: np.ndarray  # (6,) bool: fit a line (True) or only a level (False)
     s: np.ndarray = field(default_factory=lambda: np.zeros((5, 6)))  # w, wt, wtt, wy, wty
     t0: float | None = None
+    _coef: tuple[np.ndarray, np.ndarray] | None = None
 
     def add(self, t: float, y: np.ndarray, dt: float) -> None:
         if self.t0 is None:
@@ -114,14 +115,21 @@ class _Trend:
         self.s += ok * np.array([[1.0], [x], [x * x], [0.0], [0.0]])
         self.s[3] += yy
         self.s[4] += x * yy
+        self._coef = None
+
+    def _coefficients(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(level, slope)`` (6,) each, solved once per sample (a cycle evaluates the trend often)."""
+        if self._coef is None:
+            w, wt, wtt, wy, wty = self.s
+            det = w * wtt - wt**2
+            well_posed = det > 1e-9 * np.maximum(w * wtt, 1e-300)
+            slope = np.where(well_posed & self.sloped, (w * wty - wt * wy) / np.where(well_posed, det, 1.0), 0.0)
+            self._coef = ((wy - slope * wt) / np.maximum(w, 1e-300), slope)
+        return self._coef
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         """Trend at times ``t``: ``(len(t), 6)``; a single sample's level until a slope is known."""
-        w, wt, wtt, wy, wty = self.s
-        det = w * wtt - wt**2
-        well_posed = det > 1e-9 * np.maximum(w * wtt, 1e-300)
-        slope = np.where(well_posed & self.sloped, (w * wty - wt * wy) / np.where(well_posed, det, 1.0), 0.0)
-        level = (wy - slope * wt) / np.maximum(w, 1e-300)
+        level, slope = self._coefficients()
         x = np.atleast_1d(t)[:, None] - (self.t0 or 0.0)
         return level + slope * x
 

@@ -44,6 +44,10 @@ _tap_times = np.arange(-_GATE_TAPS + 1, 1.0)
 _GATE_WEIGHTS = np.array([1.0, 1.0, 1.0]) @ np.linalg.pinv(np.vander(_tap_times, 3, increasing=True))
 """One-step extrapolation of a quadratic least-squares fit to the last ``_GATE_TAPS`` samples."""
 _MAX_REJECTS = 10
+_NAN3 = np.full(3, np.nan)
+_NAN3.flags.writeable = False
+_GRAVITY = np.array([0.0, 0.0, GRAVITY_MPS2])
+_GRAVITY.flags.writeable = False
 _TRENDED = np.array([True, True, False, False, False, True])
 """Channels with a trend (forward motion in x, y; course changes in heading); the others have a level."""
 
@@ -195,7 +199,7 @@ class DeckPredictor:
         heading (rad, absolute), NaN where absent; ``rate`` roll/pitch/heading rates (rad/s);
         ``accel`` the CG's acceleration, world ENU (m/s^2)."""
         self.stats.samples += 1
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             self.stats.bad_time += 1
             return
         if self._t0 is None:
@@ -211,15 +215,15 @@ class DeckPredictor:
             self._t0, tick, gap = t, 0, 0
         if gap * self.dt_s > 1.0:
             self.stats.gaps_over_1s += 1
-        nan6 = np.full(6, np.nan)
         if gap:
             self._filled[:] = 0  # the spike gate's window is no longer contiguous
-        for _ in range(gap):
-            self.stats.missing_ticks += 1
-            self._tick += 1
-            self.method.update(nan6, nan6)
+            nan6 = np.full(6, np.nan)
+            for _ in range(gap):
+                self.stats.missing_ticks += 1
+                self._tick += 1
+                self.method.update(nan6, nan6)
         self._tick = tick
-        nan3 = np.full(3, np.nan)
+        nan3 = _NAN3
         values = np.concatenate([np.asarray(dof, float), nan3 if rate is None else np.asarray(rate, float)[-3:],
                                  nan3 if accel is None else np.asarray(accel, float)])  # fmt: skip
         values[3:6] = self._unwrap_heading(values[3:6])
@@ -234,10 +238,10 @@ class DeckPredictor:
         # The biases: a running mean, the plain mean of all samples until it spans trend_tau_s.
         inertial = clean[6:]
         ok = np.isfinite(inertial)
-        self._inertial_count[ok] += 1
+        self._inertial_count += ok
         weight = np.maximum(self.dt_s / self.trend_tau_s, 1.0 / np.maximum(self._inertial_count, 1))
-        self._inertial_mean[ok] = np.where(self._inertial_count[ok] == 1, inertial[ok], self._inertial_mean[ok])
-        self._inertial_mean[ok] += weight[ok] * (inertial[ok] - self._inertial_mean[ok])
+        start = np.where(ok & (self._inertial_count == 1), inertial, self._inertial_mean)
+        self._inertial_mean = np.where(ok, start + weight * (inertial - start), self._inertial_mean)
         unbiased = inertial - self._inertial_mean
         rates = np.concatenate([nan3, unbiased[:3]])
         accels = np.concatenate([_to_track(unbiased[3:], trend[5]), nan3])
@@ -255,16 +259,16 @@ class DeckPredictor:
         r = self.geometry.imu_offset_m
         cg = gnss - _rotate(att, r)
         # alpha from the gyro's change over the last tick (its bias cancels); unknown after a gap
-        alpha = np.full(3, np.nan)
+        alpha = _NAN3
         if self._last_gyro is not None and 0.0 < t - self._last_gyro[0] <= 1.5 * self.dt_s:
             alpha = (gyro - self._last_gyro[1]) / (t - self._last_gyro[0])
-        if np.isfinite(gyro).all() and np.isfinite(t):
+        if np.isfinite(gyro).all() and math.isfinite(t):
             self._last_gyro = (t, gyro)
-        with np.errstate(invalid="ignore"):  # an inf channel leaves NaN (missing), as it should
+        # An inf channel or a missing attitude leaves NaN (missing), as it should.
+        with np.errstate(invalid="ignore"):
             lever = _cross(alpha, r) + _cross(gyro, _cross(gyro, r))
-        accel = _rotate(att, force - lever) - np.array([0.0, 0.0, GRAVITY_MPS2])
-        phi, theta = att[0], att[1]
-        with np.errstate(invalid="ignore"):  # a missing attitude leaves NaN rates, as it should
+            accel = _rotate(att, force - lever) - _GRAVITY
+            phi, theta = att[0], att[1]
             sf, cf, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
         euler_rate = np.array(
             [

@@ -158,6 +158,7 @@ class SpecFusePredictor:
         accel_var = np.asarray(cfg.accel_noise_std or (np.inf,) * n_channels, float) ** 2
         self._derivative = np.where(np.isfinite(accel_var), 2, 1)  # what each channel's second measurement is
         self._r_derivative = np.where(self._derivative == 2, accel_var, rate_var)
+        self._derivative_used = np.isfinite(self._r_derivative)
         self._n_hist = int(round(cfg.history_s / self.step_s))
         self._hist = np.zeros((2, self.c, self._n_hist))  # value (prior if missing), derivative; at step mod n
         self._valid = np.zeros((2, self.c, self._n_hist), dtype=bool)
@@ -185,15 +186,15 @@ class SpecFusePredictor:
             if v is not None and np.shape(v) != (self.c,):
                 raise ValueError(f"{name} must have shape ({self.c},)")
         ok = np.isfinite(y)
-        self._acc[0, ok] += y[ok]
-        self._cnt[0, ok] += 1
+        self._acc[0] += np.where(ok, y, 0.0)  # adding 0.0 leaves a sum as it was
+        self._cnt[0] += ok
         nan = np.full(self.c, np.nan)
         rate = nan if rate is None else np.asarray(rate, float)
         accel = nan if accel is None else np.asarray(accel, float)
         derivative = np.where(self._derivative == 2, accel, rate)
-        okd = np.isfinite(derivative) & np.isfinite(self._r_derivative)
-        self._acc[1, okd] += derivative[okd]
-        self._cnt[1, okd] += 1
+        okd = np.isfinite(derivative) & self._derivative_used
+        self._acc[1] += np.where(okd, derivative, 0.0)
+        self._cnt[1] += okd
         self._tick_in_step += 1
         closing = self._tick_in_step == self.ticks_per_step
         if closing:

@@ -514,13 +514,17 @@ def velocity_correction(svr_velocity: np.ndarray, forecast_velocity: np.ndarray,
     forecast = np.asarray(forecast_velocity, float)
     n = np.asarray(normal, float)
     for name, value in (("svr_velocity", svr), ("forecast_velocity", forecast), ("normal", n)):
-        if value.ndim != 2 or value.shape[1] != 3 or value.shape[0] != svr.shape[0] or not np.all(np.isfinite(value)):
+        if value.ndim != 2 or value.shape[1] != 3 or value.shape[0] != svr.shape[0] or not np.isfinite(value).all():
             raise InputError(f"svr: {name} must be a finite (K, 3) array like svr_velocity, got shape {value.shape}")
     w = np.asarray(weight, float)
-    if w.ndim > 1 or (w.ndim == 1 and w.size != svr.shape[0]) or not np.all((w >= 0.0) & (w <= 1.0)):
+    if w.ndim == 0:  # the scalar the matcher passes every cycle: checked without array temporaries
+        in_range = 0.0 <= float(w) <= 1.0
+    else:
+        in_range = w.ndim == 1 and w.size == svr.shape[0] and bool(((w >= 0.0) & (w <= 1.0)).all())
+    if not in_range:
         raise InputError(f"svr: weight={weight!r} is invalid; it must be in [0, 1], a scalar or (K,)")
     length = np.linalg.norm(n, axis=1, keepdims=True)
-    if not np.all(length > 1e-9):
+    if not (length > 1e-9).all():
         raise InputError("svr: normal has a zero-length row")
     n = n / length
     delta = np.zeros_like(svr)

@@ -116,7 +116,7 @@ def main() -> None:
         f"| mean touchdown normal / tangential speed, m/s | {s['mean_touchdown_rel_speed_mps']} / {s['mean_touchdown_tangential_speed_mps']} | - |",
         f"| pad prediction error at 1 s, cm | {s['mean_prediction_error_cm']} | {PAPER['prediction_error_cm']} |",
         f"| control cycle median / worst p99, ms | {s['cycle_ms_median']} / {s['cycle_ms_p99_max']} | {PAPER['latency_ms']} (latency, Orin NX) |",
-        f"| planner: first full plan / replan, ms (median over the trials of each one's median) | {s['plan_full_ms_median']} / {s['replan_ms_median']} | {PAPER['plan_ms']} (HPO-RRT*, Orin NX) |",
+        f"| planner: first full plan / replan / the replans that searched, ms (median over the trials of each one's median) | {s['plan_full_ms_median']} / {s['replan_ms_median']} / {s['replan_search_ms_median']} | {PAPER['plan_ms']} (HPO-RRT*, Orin NX) |",
         f"| one trial's wall time, s: whole / closed-loop flight alone ({result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",

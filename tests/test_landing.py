@@ -133,6 +133,9 @@ def test_campaign_appends_results_and_resumes(tmp_path):
     full = [r["module_ms"]["plan_full"]["median"] for r in rows]
     assert summary["plan_full_ms_median"] == pytest.approx(sum(full) / 2, abs=1e-4)
     assert summary["replan_ms_median"] > 0
+    # and of the replans that had to search (None when every replan kept the current plan)
+    searched = [r["module_ms"]["replan_search"]["median"] for r in rows if "replan_search" in r["module_ms"]]
+    assert summary["replan_search_ms_median"] == (pytest.approx(float(np.median(searched)), abs=1e-4) if searched else None)
 
 
 def test_land_cli_prints_one_json_object(capsys, tmp_path):

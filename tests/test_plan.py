@@ -231,10 +231,11 @@ def test_replan_keeps_the_plan_while_the_forecast_holds_still():
     for t in (0.05, 0.4):  # before the replan period, and after it with an unchanged forecast
         p, v, _ = first.trajectory.kinematics(t)
         kept = planner.replan(t, p, v, threats, goal)
-        assert kept.status == "kept" and kept.trajectory is first.trajectory
+        assert kept.status == "kept" and kept.trajectory is first.trajectory and not kept.searched
     moved, moved_goal = _vessel(0.0, phase=1.0)
     p, v, _ = first.trajectory.kinematics(0.4)
-    assert planner.replan(0.4, p, v, moved, moved_goal).status == "replanned"
+    again = planner.replan(0.4, p, v, moved, moved_goal)
+    assert again.status == "replanned" and again.searched
 
 
 def test_planner_falls_back_to_kept_or_hold_when_the_goal_is_unreachable():

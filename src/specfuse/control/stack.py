@@ -139,8 +139,9 @@ class OnboardStack:
                 replan_search_budget_s=math.inf,
             )
             self.planner = Planner(plan_config, np.random.default_rng(config.planner_seed))
-        self.planner_ms: dict[str, list[float]] = {"plan_full": [], "replan": []}
-        """Wall time of each planner call in flight, ms: the first full plan, then each replan."""
+        self.planner_ms: dict[str, list[float]] = {"plan_full": [], "replan": [], "replan_search": []}
+        """Wall time of each planner call in flight, ms: the first full plan, then each replan, and
+        the replans that searched (the others found the current plan still valid and kept it)."""
         self._vessel = VesselGeometry.usv55(tuple(float(v) for v in geometry.pad_offset_m))
         self._plan = None
         self._next_plan_s = -np.inf
@@ -274,7 +275,10 @@ class OnboardStack:
             else:
                 result = self.planner.replan(t_plan, state[:3], state[3:], threats, goal, acceleration=self._accel_prev,
                                              yaw_rad=pad.heading_rad)  # fmt: skip
-            self.planner_ms["plan_full" if first else "replan"].append((time.perf_counter() - started) * 1e3)
+            ms = (time.perf_counter() - started) * 1e3
+            self.planner_ms["plan_full" if first else "replan"].append(ms)
+            if not first and result.searched:
+                self.planner_ms["replan_search"].append(ms)
             if result.status in ("planned", "replanned", "kept"):
                 self._plan = result.trajectory
         if self._plan is None:

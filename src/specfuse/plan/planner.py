@@ -71,7 +71,8 @@ class PlannerConfig:
 @dataclass(frozen=True)
 class PlanResult:
     """One planning call: the reference to fly, its status, wall time, cost ``C`` (inf for a hold),
-    the tree iterations, and a one-line reason."""
+    the tree iterations, a one-line reason, and whether it searched (a ``kept`` plan may come
+    straight from the checks, or after a search that found nothing better)."""
 
     trajectory: Trajectory
     status: Status
@@ -79,10 +80,12 @@ class PlanResult:
     cost: float
     iterations: int
     reason: str
+    searched: bool = True
 
     def to_dict(self) -> dict:
         return {"status": self.status, "plan_ms": self.plan_ms, "cost": self.cost, "iterations": self.iterations,
-                "reason": self.reason, "t_start_s": self.trajectory.t_start_s, "t_end_s": self.trajectory.t_end_s}  # fmt: skip
+                "reason": self.reason, "searched": self.searched, "t_start_s": self.trajectory.t_start_s,
+                "t_end_s": self.trajectory.t_end_s}  # fmt: skip
 
 
 class Planner:
@@ -148,7 +151,7 @@ class Planner:
                 reason = f"UAV {deviation:.2f} m off the reference"
         if not reason:
             ms = (time.perf_counter() - t_begin) * 1e3
-            return PlanResult(traj, "kept", ms, last.cost, 0, "current plan still valid")
+            return PlanResult(traj, "kept", ms, last.cost, 0, "current plan still valid", searched=False)
         seeds = self._seeds(traj, t_now)
         return self._search(t_begin, t_now, pos, velocity, acceleration, threats, goal, yaw_rad, seeds,
                             c.replan_improve_iterations, "replanned", reason)  # fmt: skip

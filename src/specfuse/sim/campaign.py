@@ -104,7 +104,7 @@ def summarise(rows: list[dict]) -> dict:
     p99 = [r["cycle_ms"]["p99"] for r in rows]
     # Each trial plans once in full, then replans: the median over trials of each trial's median.
     planner = {key: [r["module_ms"][key]["median"] for r in rows if key in r["module_ms"]]
-               for key in ("plan_full", "replan")}  # fmt: skip
+               for key in ("plan_full", "replan", "replan_search")}  # fmt: skip
     return {
         "trials": n,
         "success_rate": round(sum(r["success"] for r in rows) / n, 4) if n else None,

@@ -32,6 +32,7 @@ from specfuse.sim.campaign import done_seeds, run_campaign, summarise  # noqa: E
 from specfuse.sim.trial import MAX_FLIGHT_S, TrialConfig, run_trial  # noqa: E402
 
 HERE = Path(__file__).parent
+TRIAL_30S_SEED = 44
 PAPER = {"success_rate": 0.988, "mean_deviation_cm": 4.8, "prediction_error_cm": 3.2, "latency_ms": 82.0, "peak_ram_mb": 268.0,
          "plan_ms": 41.7}
 
@@ -81,8 +82,9 @@ def main() -> None:
         without = summarise(plain_rows)
         without["paired_tangential_speed_mps"] = _paired(rows, plain_rows, "touchdown_tangential_speed_mps")
     # Wall time of one 30 s flight in this process: the whole trial, and the closed-loop flight
-    # alone (without feeding the 300 s deck history to the predictor first).
-    one = run_trial(TrialConfig(load_scenario("paper-sim"), 1, max_flight_s=30.0))
+    # alone (without feeding the 300 s deck history to the predictor first). Seed 44 is still
+    # waiting for a calm deck after 30 s, so it flies all of them (seed 1 lands after 12 s).
+    one = run_trial(TrialConfig(load_scenario("paper-sim"), TRIAL_30S_SEED, max_flight_s=30.0))
     result = {
         "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                     "cores": os.cpu_count()},  # fmt: skip
@@ -91,7 +93,7 @@ def main() -> None:
         "campaign": {"trials_flown": flown, "wall_s": round(campaign_s, 1) if flown else None},
         "summary": summary,
         "summary_without_svr": without,
-        "trial_30s_wall_s": {"with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
+        "trial_30s_wall_s": {"seed": TRIAL_30S_SEED, "with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
                              "flight_simulated_s": round(float(one.log.t_s[-1] - one.log.t_s[0]), 2)},  # fmt: skip
         "paper": PAPER,
         "trials": rows,
@@ -117,7 +119,7 @@ def main() -> None:
         f"| pad prediction error at 1 s, cm | {s['mean_prediction_error_cm']} | {PAPER['prediction_error_cm']} |",
         f"| control cycle median / worst p99, ms | {s['cycle_ms_median']} / {s['cycle_ms_p99_max']} | {PAPER['latency_ms']} (latency, Orin NX) |",
         f"| planner: first full plan / replan / the replans that searched, ms (median over the trials of each one's median) | {s['plan_full_ms_median']} / {s['replan_ms_median']} / {s['replan_search_ms_median']} | {PAPER['plan_ms']} (HPO-RRT*, Orin NX) |",
-        f"| one trial's wall time, s: whole / closed-loop flight alone ({result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
+        f"| one trial's wall time, s: whole / closed-loop flight alone (seed {TRIAL_30S_SEED}, {result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",
     ]

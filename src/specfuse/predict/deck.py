@@ -107,7 +107,7 @@ class _Trend:
     sloped: np.ndarray  # (6,) bool: fit a line (True) or only a level (False)
     s: np.ndarray = field(default_factory=lambda: np.zeros((5, 6)))  # w, wt, wtt, wy, wty
     t0: float | None = None
-    _coef: tuple[np.ndarray, np.ndarray] | None = None
+    _coef: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)  # cache of the solve
 
     def add(self, t: float, y: np.ndarray, dt: float) -> None:
         if self.t0 is None:

@@ -82,3 +82,24 @@ def test_forward_speed_moves_the_track_and_deck_normal_is_unit():
     assert s.position[1, 0] - s.position[0, 0] == pytest.approx(20.0, abs=2.0)
     np.testing.assert_allclose(np.linalg.norm(s.normal, axis=1), 1.0)
     assert np.all(s.inclination_rad < np.radians(45))
+
+
+def test_rotation_matrix_is_zyx_and_broadcasts_a_scalar_heading():
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (conventions.py), for arrays of angles and for a scalar yaw."""
+    rng = np.random.default_rng(3)
+    roll, pitch = rng.uniform(-0.5, 0.5, (2, 7))
+    yaw = 1.2
+
+    def elementary(axis: int, a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        m = np.eye(3)
+        m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
+        return m
+
+    rot = rotation_matrix(roll, pitch, yaw)
+    assert rot.shape == (7, 3, 3)
+    for k in range(7):
+        expected = elementary(2, yaw) @ elementary(1, pitch[k]) @ elementary(0, roll[k])
+        np.testing.assert_allclose(rot[k], expected, atol=1e-15)
+    assert rotation_matrix(0.1, 0.2, 0.3).shape == (3, 3)

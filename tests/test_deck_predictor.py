@@ -177,7 +177,8 @@ def test_sudden_change_of_sea():
 
 
 def test_pad_forecast_matches_its_own_geometry(run):
-    """With the lever arm, the pad forecast is the CG forecast plus the rotated pad offset."""
+    """With the lever arm, the pad forecast is the CG forecast plus the rotated pad offset; the deck
+    normal is the rotation's third column."""
     deck = _deck(run, "persistence")
     _stream(run, deck, until=120.0)
     f = deck.forecast(deck.t_last + np.array([0.0, 1.0]))
@@ -185,5 +186,6 @@ def test_pad_forecast_matches_its_own_geometry(run):
 
     rot = rotation_matrix(f.attitude_mean[:, 0], f.attitude_mean[:, 1], f.attitude_mean[:, 2])
     np.testing.assert_allclose(f.pad_mean, f.cg_mean + rot @ run.geometry.pad_offset_m, atol=1e-12)
+    np.testing.assert_array_equal(f.deck_normal, rot[:, :, 2])  # the deck's normal from the same attitude
     truth = run.truth_pad[np.searchsorted(run.t, deck.t_last)]
     assert np.linalg.norm(f.pad_mean[0] - truth) < 0.1  # now-cast within 10 cm of the true pad

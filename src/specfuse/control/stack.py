@@ -43,7 +43,6 @@ from specfuse.predict.methods import method_factory
 from specfuse.scenario import DeckImuSpec
 from specfuse.vehicle.quadrotor import Quadrotor
 from specfuse.vehicle.sensors import SensorFrame
-from specfuse.world.vessel import rotation_matrix as euler_rotation
 
 PREDICTION_SCORE_HORIZON_S = 1.0
 """Horizon at which each cycle's pad forecast is scored (``prediction_error_cm``), s."""
@@ -246,7 +245,7 @@ class OnboardStack:
         vel = uniform_gradient(pos, dt)
         acc = uniform_gradient(vel, dt)
         att = f.attitude_mean[1:-1]
-        normal = euler_rotation(att[:, 0], att[:, 1], att[:, 2])[:, :, 2]
+        normal = f.deck_normal[1:-1]
         incl = np.arccos(np.clip(normal[:, 2], -1.0, 1.0))
         p_conf = self.predictor.p_conf(t_s)
         return PadOutlook(ahead, pos, vel, acc, mean[1:-1], normal, incl, f.pad_std[1:-1], float(att[0, 2]), p_conf)

@@ -69,6 +69,7 @@ class DeckForecast:
     ``attitude_mean`` (m, 3): the same with the trend put back, i.e. the CG in world ENU (m)
     and roll, pitch, absolute heading (rad); ``dof_std`` applies to them too.
     ``pad_mean``/``pad_std`` (m, 3): the pad centre in world ENU (m). ``p_conf`` at issue time.
+    ``deck_normal`` (m, 3): the deck's unit normal in world ENU, from ``attitude_mean``.
     """
 
     times_s: np.ndarray
@@ -79,6 +80,7 @@ class DeckForecast:
     pad_mean: np.ndarray
     pad_std: np.ndarray
     p_conf: float
+    deck_normal: np.ndarray
 
 
 @dataclass
@@ -371,7 +373,7 @@ class DeckPredictor:
         skew = np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
         jac = np.hstack([r_track, -r_track @ skew])
         pad_std = np.sqrt((f.std**2) @ (jac**2).T)
-        return DeckForecast(times, f.mean, f.std, cg, att, pad, pad_std, self.p_conf())
+        return DeckForecast(times, f.mean, f.std, cg, att, pad, pad_std, self.p_conf(), rot[:, :, 2])
 
     def mean_pad(self, times_s: np.ndarray) -> np.ndarray:
         """Pad centre (m, 3) world ENU at ``times_s`` on the vessel's mean track: the trend alone, no waves.

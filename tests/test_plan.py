@@ -223,6 +223,20 @@ def test_replan_warm_start_needs_fewer_iterations_than_a_cold_plan():
     assert warm.iterations < cold_again.iterations
 
 
+def test_a_start_acceleration_beyond_the_plan_box_still_gives_a_verified_plan():
+    # The controller's box is wider than the plan's (4 against 3 m/s^2): its last command must not
+    # leave the smoother with a start state that no time allocation can verify.
+    threats, goal = _vessel()
+    over = np.array([4.0, -3.5, 0.0])
+    result = Planner(PLANNER, np.random.default_rng(3)).plan(0.0, MAST_START, np.zeros(3), threats, goal,
+                                                             acceleration=over)  # fmt: skip
+    assert result.status == "planned"
+    traj = result.trajectory
+    assert check_trajectory(traj, threats, LIMITS).ok
+    _, _, a0 = traj.kinematics(np.array([traj.t_start_s]))
+    np.testing.assert_allclose(a0[0], [3.0, -3.0, 0.0], atol=1e-9)  # the nearest acceleration in the box
+
+
 def test_replan_keeps_the_plan_while_the_forecast_holds_still():
     threats, goal = _vessel()
     planner = Planner(PLANNER, np.random.default_rng(1))

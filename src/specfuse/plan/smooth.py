@@ -212,12 +212,16 @@ class TrajectoryOptimizer:
         Time allocation: the tree's arrival time first; if nothing verifies there, the plan is
         stretched by ``stretch_factor`` (the goal moving on with it) up to ``stretch_steps`` times,
         at most to ``max_stretch`` times the tree's duration and within the rendezvous window, and
-        not after ``deadline_s`` (a ``time.perf_counter`` instant).
+        not after ``deadline_s`` (a ``time.perf_counter`` instant). The start acceleration is
+        clipped into the plan's acceleration box first.
         """
         c = self.config
         pruned = shortcut(path, threats, c.check_spacing_m)
-        s0 = np.stack([pruned[0, 1:], np.asarray(start_velocity_mps, float),
-                       np.zeros(3) if start_accel_mps2 is None else np.asarray(start_accel_mps2, float)])  # fmt: skip
+        # The controller may be commanding more than the plan may use (its box is wider): start from
+        # the nearest acceleration inside the plan's box, or no time allocation could ever verify.
+        amax = self.limits.max_accel_mps2
+        a0 = np.zeros(3) if start_accel_mps2 is None else np.clip(np.asarray(start_accel_mps2, float), -amax, amax)
+        s0 = np.stack([pruned[0, 1:], np.asarray(start_velocity_mps, float), a0])
         t0, span = float(pruned[0, 0]), float(pruned[-1, 0] - pruned[0, 0])
         t_cap = min(goal.t_latest_s, t0 + c.max_stretch * span) if space_time else t0 + c.max_stretch * span
         scale, iters, first_fine = 1.0, 0, None

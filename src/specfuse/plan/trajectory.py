@@ -24,7 +24,7 @@ class FlightLimits:
     """Kinematic and actuator limits the plan must respect (defaults: the X40 quadrotor).
 
     ``max_speed_mps`` 4 and ``max_accel_mps2`` 3 keep the reference inside the MPC's
-    acceleration box (4 m/s^2 horizontally, -3..4 vertically) with room for disturbance
+    acceleration box (4 m/s^2 horizontally, -3..6 vertically) with room for disturbance
     rejection; ``max_tilt_rad`` 45 deg and ``motor_thrust_max_n`` 15 N are the paper's
     constraints; ``thrust_margin_n`` 2 N per motor is kept for attitude control.
     """

@@ -126,7 +126,8 @@ class Trajectory:
     (n+1, 3), ``jerk`` (n, 3) on each segment, and the heading ``yaw_rad`` the attitude is built with.
 
     Before the first knot the start state is held; after the last the trajectory coasts at the
-    final velocity with zero acceleration (a plan ends moving with the pad, ``a = 0``).
+    final velocity with zero acceleration (a plan ends moving with the pad, ``a = 0``). The arrays
+    are read at construction into a per-segment table for sampling: do not modify them afterwards.
     """
 
     times: np.ndarray
@@ -143,6 +144,10 @@ class Trajectory:
         for name, rows in (("position", n + 1), ("velocity", n + 1), ("acceleration", n + 1), ("jerk", n)):
             if getattr(self, name).shape != (rows, 3):
                 raise InputError(f"trajectory: {name} must have shape ({rows}, 3)")
+        # Each segment's start state and jerk side by side (n, 12), so sampling gathers once.
+        segments = np.hstack([self.position[:-1], self.velocity[:-1], self.acceleration[:-1], self.jerk])
+        segments.setflags(write=False)
+        object.__setattr__(self, "_segments", segments)
 
     @property
     def t_start_s(self) -> float:
@@ -156,15 +161,21 @@ class Trajectory:
         """Position, velocity, acceleration at ``t``: (3,) each for a scalar, (K, 3) for (K,)."""
         ts = np.asarray(t, float)
         tt = np.atleast_1d(ts)
-        k = np.clip(np.searchsorted(self.times, tt, side="right") - 1, 0, self.times.size - 2)
-        tau = np.clip(tt - self.times[k], 0.0, self.times[k + 1] - self.times[k])[:, None]
-        p0, v0, a0, j = self.position[k], self.velocity[k], self.acceleration[k], self.jerk[k]
-        p = p0 + v0 * tau + a0 * tau**2 / 2.0 + j * tau**3 / 6.0
-        v = v0 + a0 * tau + j * tau**2 / 2.0
+        times = self.times
+        k = times.searchsorted(tt, side="right") - 1
+        np.maximum(k, 0, out=k)
+        np.minimum(k, times.size - 2, out=k)
+        t0 = times[k]
+        tau = np.minimum(np.maximum(tt - t0, 0.0), times[k + 1] - t0)[:, None]
+        seg = self._segments[k]  # one gather for the segment's start state and jerk
+        p0, v0, a0, j = seg[:, 0:3], seg[:, 3:6], seg[:, 6:9], seg[:, 9:12]
+        tau2 = tau**2
+        p = p0 + v0 * tau + a0 * tau2 / 2.0 + j * tau**3 / 6.0
+        v = v0 + a0 * tau + j * tau2 / 2.0
         a = a0 + j * tau
-        after = tt > self.times[-1]
-        if after.any():
-            dt = (tt[after] - self.times[-1])[:, None]
+        if tt.size and tt.max() > times[-1]:
+            after = tt > times[-1]
+            dt = (tt[after] - times[-1])[:, None]
             p[after] = self.position[-1] + self.velocity[-1] * dt
             v[after] = self.velocity[-1]
             a[after] = 0.0

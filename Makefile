@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test bench bench-landing bench-landing-200 clean
+.PHONY: demo test bench bench-landing bench-landing-200 bench-planner clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,10 @@ bench-landing: $(STAMP)
 ## bench-landing-200: the paper's 200-seed figure (by hand; writes bench/LANDING-200.md)
 bench-landing-200: $(STAMP)
 	$(BIN)/python bench/landing.py --seeds 1-200 --tag -200 --no-compare-svr
+
+## bench-planner: every planner call of seeds 1-10 replayed alone on one core (by hand; writes bench/planner.json)
+bench-planner: $(STAMP)
+	$(BIN)/python bench/planner.py --seeds 1-10
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info out

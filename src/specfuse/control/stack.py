@@ -263,8 +263,8 @@ class OnboardStack:
             times = t_s + np.arange(0.0, self.config.planner_horizon_s + 1e-9, 0.1)
             threats = ThreatMap.from_deck_forecast(self.predictor.forecast(times), self._vessel)
             hold = self.guidance.config.hold_height_m
-            mean = self.predictor.mean_pad
-            goal = Goal(lambda t: mean(np.atleast_1d(t)) + [0.0, 0.0, hold], 0.3, t_s + 1.0, times[-1])
+            track = self.predictor.mean_pad_track()  # frozen: the goal stays put while the planner works
+            goal = Goal(lambda t: track(t) + [0.0, 0.0, hold], 0.3, t_s + 1.0, times[-1])
             t_plan = float(pad.times_s[0])
             first = self._plan is None
             started = time.perf_counter()

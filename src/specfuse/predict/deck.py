@@ -140,6 +140,26 @@ class _Trend:
         return level + slope * x
 
 
+@dataclass(frozen=True)
+class MeanPadTrack:
+    """The pad centre on the vessel's mean track, frozen at one instant: callable ``times (K,) -> (K, 3)``.
+
+    Each DoF is ``level + slope (t - t0)`` (the predictor's trend, no waves) and the pad is
+    ``pad_offset_m`` rotated by the trend's attitude. A snapshot, so a planning call's goal stays
+    where it was when the call began, whatever the predictor takes in meanwhile.
+    """
+
+    level: np.ndarray
+    slope: np.ndarray
+    t0: float
+    pad_offset_m: np.ndarray
+
+    def __call__(self, times_s: np.ndarray) -> np.ndarray:
+        trend = self.level + self.slope * (np.atleast_1d(np.asarray(times_s, float))[:, None] - self.t0)
+        rot = rotation_matrix(trend[:, 3], trend[:, 4], trend[:, 5])
+        return trend[:, :3] + np.einsum("nij,j->ni", rot, self.pad_offset_m)
+
+
 class DeckPredictor:
     """Raw deck samples in, 6-DoF and pad forecasts out, through any :class:`SignalPredictor`.
 
@@ -380,11 +400,14 @@ class DeckPredictor:
 
         What an approach aims at from afar; available from the first sample (before ``ready``).
         """
+        return self.mean_pad_track()(times_s)
+
+    def mean_pad_track(self) -> MeanPadTrack:
+        """:meth:`mean_pad` as it stands now, frozen: later samples do not move it."""
         if self._t0 is None:
             raise NotReadyError("the deck predictor has no sample yet")
-        trend = self._trend(np.atleast_1d(np.asarray(times_s, float)))
-        rot = rotation_matrix(trend[:, 3], trend[:, 4], trend[:, 5])
-        return trend[:, :3] + np.einsum("nij,j->ni", rot, self.geometry.pad_offset_m)
+        level, slope = self._trend._coefficients()
+        return MeanPadTrack(level, slope, self._trend.t0 or 0.0, np.asarray(self.geometry.pad_offset_m, float))
 
 
 def _to_track(resid: np.ndarray, psi: float) -> np.ndarray:

@@ -8,8 +8,9 @@ state it started from), then replays each seed's calls in their order on a fresh
 
 ``plan`` is the first, cold plan of each trial; ``replan`` every later call; ``replan_search`` the
 replans that searched (the rest found the current plan still valid). The replayed results must be
-the ones the trial flew (``identical``), and ``digest`` hashes them all, so a change meant only to
-be faster can be checked to change no plan. Writes ``bench/planner.json``.
+the ones the trial flew (``identical``: the stack's goal is a frozen snapshot, so a deep copy of the
+arguments is the call as it was), and ``digest`` hashes them all, so a change meant only to be
+faster can be checked to change no plan. Writes ``bench/planner.json``.
 
     python bench/planner.py [--seeds 1-10] [--flight 12] [--repeats 5]
 """
@@ -27,7 +28,6 @@ import hashlib  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
-import types  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -58,34 +58,6 @@ class Call:
     result: PlanResult
 
 
-def _frozen(value):
-    """A deep copy in which functions (the goal's position) also copy what their closures refer to.
-
-    The stack's goal reads the live deck predictor, which moves on after the call; the replay must
-    see it as it was.
-    """
-    memo: dict = {}
-    closures = {}
-
-    def walk(v):
-        if isinstance(v, types.FunctionType) and v.__closure__:
-            cells = tuple(types.CellType(copy.deepcopy(c.cell_contents, memo)) for c in v.__closure__)
-            closures[id(v)] = types.FunctionType(v.__code__, v.__globals__, v.__name__, v.__defaults__, cells)
-            memo[id(v)] = closures[id(v)]
-        elif isinstance(v, (tuple, list)):
-            for x in v:
-                walk(x)
-        elif isinstance(v, dict):
-            for x in v.values():
-                walk(x)
-        elif hasattr(v, "__dataclass_fields__"):
-            for name in v.__dataclass_fields__:
-                walk(getattr(v, name))
-
-    walk(value)
-    return copy.deepcopy(value, memo)
-
-
 def record(seed: int, flight_s: float) -> tuple[list[Call], Planner]:
     """Fly one trial and return its planner calls in order (and the planner, for its configuration)."""
     calls: list[Call] = []
@@ -97,7 +69,7 @@ def record(seed: int, flight_s: float) -> tuple[list[Call], Planner]:
             if not planners:
                 planners.append(self)
             state = {k: getattr(self, k) for k in _STATE}
-            rng, args_copy, kwargs_copy = copy.deepcopy(self.rng), _frozen(args), _frozen(kwargs)
+            rng, args_copy, kwargs_copy = copy.deepcopy(self.rng), copy.deepcopy(args), copy.deepcopy(kwargs)
             result = originals[name](self, *args, **kwargs)
             calls.append(Call(name, args_copy, kwargs_copy, state, rng, result))
             return result

@@ -189,3 +189,22 @@ def test_pad_forecast_matches_its_own_geometry(run):
     np.testing.assert_array_equal(f.deck_normal, rot[:, :, 2])  # the deck's normal from the same attitude
     truth = run.truth_pad[np.searchsorted(run.t, deck.t_last)]
     assert np.linalg.norm(f.pad_mean[0] - truth) < 0.1  # now-cast within 10 cm of the true pad
+
+
+def test_the_mean_pad_track_is_a_snapshot(run):
+    """The planner's goal rides on ``mean_pad_track()``: it equals ``mean_pad`` when taken, follows the
+    vessel's mean course (within a metre of the true pad, which also heaves and sways), and does not
+    move when later samples update the predictor."""
+    deck = _deck(run, "persistence")
+    _stream(run, deck, until=100.0)
+    track = deck.mean_pad_track()
+    times = deck.t_last + np.array([0.0, 2.0, 5.0])
+    before = track(times)
+    np.testing.assert_array_equal(before, deck.mean_pad(times))
+    truth = run.truth_pad[np.searchsorted(run.t, deck.t_last)]
+    assert np.linalg.norm(before[0, :2] - truth[:2]) < 1.0
+    for t, sample in zip(run.t, run.imu):
+        if 100.0 < t <= 130.0:
+            deck.update(t, sample)
+    np.testing.assert_array_equal(track(times), before)
+    assert not np.array_equal(deck.mean_pad(times), before)  # the live trend did move

@@ -356,11 +356,8 @@ class ThreatMap:
                         return np.minimum(far, floor), None
             col = self._lookup(t)
             d = pt - col[:3]
-            r = col[3:12]
-            # q = R^T d: q_i = sum_j R_ji d_j, with R row-major in rows 3..11.
-            q = np.stack([r[0] * d[0] + r[3] * d[1] + r[6] * d[2],
-                          r[1] * d[0] + r[4] * d[1] + r[7] * d[2],
-                          r[2] * d[0] + r[5] * d[1] + r[8] * d[2]])  # fmt: skip
+            # q = R^T d: q_i = sum_j R_ji d_j, with R row-major in rows 3..11 (summed over j in order).
+            q = (col[3:12].reshape(3, 3, k) * d[:, None, :]).sum(axis=0)
             infl = col[12:]
             if self._fade:
                 rho = np.hypot(q[0] - self.pad_body_m[0], q[1] - self.pad_body_m[1])
@@ -370,18 +367,15 @@ class ThreatMap:
         out = p[:, 2] - (self.floor_z_m + self.floor_inflation_m)
         nb = self.box_centre_m.shape[0]
         if nb:
-            bc, bh = self._box_c, self._box_h
-            ex = np.abs(q[0] - bc[0]) - bh[0]
-            ey = np.abs(q[1] - bc[1]) - bh[1]
-            ez = np.abs(q[2] - bc[2]) - bh[2]
-            ox, oy, oz = np.maximum(ex, 0.0), np.maximum(ey, 0.0), np.maximum(ez, 0.0)
-            sdf = np.sqrt(ox * ox + oy * oy + oz * oz) + np.minimum(np.maximum(np.maximum(ex, ey), ez), 0.0)
+            e = np.abs(q[:, None, :] - self._box_c) - self._box_h  # (3, boxes, K) distances outside each face pair
+            o = np.maximum(e, 0.0)
+            sdf = np.sqrt((o * o).sum(axis=0)) + np.minimum(e.max(axis=0), 0.0)
             np.minimum(out, np.minimum.reduce(sdf - infl[:nb], axis=0), out=out)
         if self.cap_start_m.shape[0]:
             # |w - s u|^2 = |w|^2 - 2 s (w.u) + s^2 |u|^2 with w = q - a, s = clip(w.u / |u|^2, 0, 1).
             wu = self._cap_axis @ q - self._cap_au
             s = np.minimum(np.maximum(wu * self._cap_axis_inv, 0.0), 1.0)
-            ww = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]) - 2.0 * (self.cap_start_m @ q) + self._cap_aa
+            ww = (q * q).sum(axis=0) - 2.0 * (self.cap_start_m @ q) + self._cap_aa
             d2 = np.maximum(ww - s * (2.0 * wu - s * self._cap_uu), 0.0)
             dist = np.sqrt(d2) - self._cap_r - infl[nb:]
             np.minimum(out, np.minimum.reduce(dist, axis=0), out=out)

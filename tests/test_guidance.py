@@ -52,3 +52,22 @@ def test_the_thrust_cone_acts_on_the_uavs_own_clearance_and_a_hold_off_climbs_at
     height = g.reference(Phase.DESCEND, replace(later, times_s=later.times_s + 2.0), 30).state
     rise = height[1:, 2] - height[:-1, 2]
     assert rise[0] == pytest.approx(c.climb_speed_mps * 0.05, rel=1e-6)  # not the 0.5 m/s of the descent
+
+
+def test_on_a_tilted_deck_the_cg_is_aimed_so_its_foot_along_the_normal_meets_the_pad():
+    """Success is judged by the CG's foot along the deck normal, and at contact the CG sits the gear
+    height from the deck along it: once the heave blend is complete the reference puts the CG at
+    ``gear n`` from the pad horizontally (toward the deck's downhill side), the supervisor's error is
+    measured from there, and on a level deck, or high above it in ``track``, there is no shift."""
+    c = GuidanceConfig()
+    tilt = math.radians(8.0)
+    for phase, tilted, expected in ((Phase.DESCEND, True, GEAR * math.sin(tilt)), (Phase.DESCEND, False, 0.0),
+                                    (Phase.TRACK, True, 0.0)):  # fmt: skip
+        g = Guidance(c, GEAR)
+        pad = outlook(tilt if tilted else 0.0)
+        g.start(np.array([0.0, 0.0, c.final_height_m]), pad)
+        for k in range(1, 61):  # 3 s: the blend (1.5 s) completes
+            ref = g.reference(phase, replace(pad, times_s=pad.times_s + 0.05 * k), 30)
+        np.testing.assert_allclose(ref.state[:, 0], expected, atol=1e-12)
+        np.testing.assert_allclose(ref.state[:, 1], 0.0, atol=1e-12)
+        np.testing.assert_allclose(g.aim_offset_xy(pad), [expected, 0.0], atol=1e-12)

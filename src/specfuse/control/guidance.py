@@ -3,7 +3,7 @@
 The reference over the controller's horizon (times ``t + k dt``) is the forecast pad position
 plus an offset that each phase moves toward its own target at a limited speed:
 
-    p_ref(tau) = pad_xy(tau) + o_xy(tau),   z_ref(tau) = base_z(tau) + h(tau)
+    p_ref(tau) = pad_xy(tau) + o_xy(tau) + b(tau) g n_xy(tau),   z_ref(tau) = base_z(tau) + h(tau)
 
 * ``o_xy`` is the horizontal offset from the pad: the start offset shrinking along a straight
   line at ``approach_speed_mps`` during ``approach``, flown level at the start height (never
@@ -14,7 +14,13 @@ plus an offset that each phase moves toward its own target at a limited speed:
   surely happens) in ``touchdown``, ``hover_height_m`` and ``wave_off_height_m`` in those phases.
 * ``base_z`` blends the pad's mean height (the trend: no waves) into its forecast height
   while descending, so the UAV follows the heave only close to the deck; the blend weight
-  also moves at a limited rate.
+  ``b`` also moves at a limited rate.
+* ``b g n_xy`` is the aim: success is judged by the CG's foot *along the deck normal* ``n``, and
+  at contact the CG is the gear height ``g`` from the deck along ``n``, so a CG vertically above
+  the pad lands ``g sin(inclination)`` off it, toward the deck's uphill side (1.4-2.8 cm in the
+  200-seed campaign's landings outside the envelope, where the drift pointed the same way).
+  With the heave blend the aim moves to the point ``g n`` from the pad (and the supervisor's
+  horizontal error is measured from there too).
 
 The velocity and acceleration references follow by differentiating along the horizon.
 A calm touchdown moment: the descent from the final height takes ``T_d`` (the reference's
@@ -215,7 +221,7 @@ class Guidance:
             blend = np.maximum(self._blend - ramp, b_target)
         pos = pad.position_m[: t.size]
         base_z = blend * pos[:, 2] + (1.0 - blend) * pad.mean_position_m[: t.size, 2]
-        ref_p = np.column_stack([pos[:, :2] + offset, base_z + height])
+        ref_p = np.column_stack([pos[:, :2] + offset + self._aim_xy(pad.normal[: t.size], blend), base_z + height])
         dt = float(t[1] - t[0])
         ref_v = uniform_gradient(ref_p, dt)
         acc = pad.accel_mps2[: t.size].copy()
@@ -229,6 +235,14 @@ class Guidance:
             frac = max(clearance_m, 0.0) / c.align_clearance_m
             limit = (pad.normal[min(2, t.size - 1)], c.align_angle_rad + frac * (c.align_start_angle_rad - c.align_angle_rad))
         return Reference(np.hstack([ref_p, ref_v]), acc[:-1], z_min, pad.heading_rad, limit)
+
+    def _aim_xy(self, normal: np.ndarray, blend: np.ndarray) -> np.ndarray:
+        """Horizontal shift (K, 2) of the CG target for deck normals (K, 3) and heave blends (K,) (module docstring)."""
+        return (blend * self.gear_height_m)[:, None] * normal[:, :2]
+
+    def aim_offset_xy(self, pad: PadOutlook) -> np.ndarray:
+        """Where the CG is aimed now, horizontally from the pad (2,), m: what the horizontal error is measured from."""
+        return self._aim_xy(pad.normal[:1], np.array([self._blend]))[0]
 
     def at_hold_point(self, uav_position_m: np.ndarray, pad: PadOutlook) -> bool:
         """Horizontally within ``hold_tolerance_m`` of the mean pad (the approach is flown level)."""

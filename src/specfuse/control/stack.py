@@ -321,7 +321,7 @@ class OnboardStack:
         g = self.guidance
         tau = pad.times_s - pad.times_s[0]
         ahead = tau <= g.descent_time_s() + g.config.calm_lookahead_s
-        horizontal_error = float(np.linalg.norm(position_m[:2] - pad.position_m[0, :2]))
+        horizontal_error = float(np.linalg.norm(position_m[:2] - pad.position_m[0, :2] - g.aim_offset_xy(pad)))
         mismatch = g.mismatch_rad(pad, external_accel_mps2)
         inputs = SupervisorInputs(
             t_s=t_s,

@@ -18,7 +18,8 @@ plus an offset that each phase moves toward its own target at a limited speed:
 * ``b g n_xy`` is the aim: success is judged by the CG's foot *along the deck normal* ``n``, and
   at contact the CG is the gear height ``g`` from the deck along ``n``, so a CG vertically above
   the pad lands ``g sin(inclination)`` off it, toward the deck's uphill side (1.4-2.8 cm in the
-  200-seed campaign's landings outside the envelope, where the drift pointed the same way).
+  landings outside the envelope over seeds 1-200 before this aim, where the drift pointed the
+  same way).
   With the heave blend the aim moves to the point ``g n`` from the pad (and the supervisor's
   horizontal error is measured from there too).
 

@@ -42,6 +42,8 @@ from specfuse.sim.trial import TrialConfig, run_trial  # noqa: E402
 HERE = Path(__file__).parent
 TARGET_MS = {"plan": 10.0, "replan": 5.0}
 """Issue 5's targets: a full plan median under 10 ms, a replan under 5 ms, on one core."""
+_FIELDS = ("times", "position", "velocity", "acceleration")
+"""The trajectory arrays compared and hashed."""
 _STATE = ("_safe", "_threats", "_goal_end", "_t_plan")
 """The planner attributes a call depends on (besides its Generator and the optimiser's workspace)."""
 
@@ -83,6 +85,8 @@ def record(seed: int, flight_s: float) -> tuple[list[Call], Planner]:
     finally:
         for name, fn in originals.items():
             setattr(Planner, name, fn)
+    if not calls:
+        raise SystemExit(f"planner bench: seed {seed} made no planner call in {flight_s:g} s of flight; use a longer --flight")
     return calls, planners[0]
 
 
@@ -103,14 +107,14 @@ def replay(calls: list[Call], template: Planner) -> tuple[list[float], list[Plan
 def _same(a: PlanResult, b: PlanResult) -> bool:
     ta, tb = a.trajectory, b.trajectory
     return (a.status == b.status and a.cost == b.cost and a.searched == b.searched
-            and all(np.array_equal(getattr(ta, f), getattr(tb, f)) for f in ("times", "position", "velocity", "acceleration")))  # fmt: skip
+            and all(np.array_equal(getattr(ta, f), getattr(tb, f)) for f in _FIELDS))  # fmt: skip
 
 
 def _digest(results: list[PlanResult]) -> str:
     h = hashlib.sha256()
     for r in results:
         h.update(f"{r.status}:{r.cost!r}:{r.searched}".encode())
-        for f in ("times", "position", "velocity", "acceleration"):
+        for f in _FIELDS:
             h.update(np.ascontiguousarray(getattr(r.trajectory, f)).tobytes())
     return h.hexdigest()[:16]
 

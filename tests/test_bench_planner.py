@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "planner.py"
 
 
@@ -28,9 +30,11 @@ def test_recorded_planner_calls_replay_to_the_plans_the_trial_flew(tmp_path):
     assert len(report["digest"]) == 16
 
 
-def test_bad_seeds_are_one_line_and_exit_nonzero(tmp_path):
-    result = _bench("--seeds", "x-3", "--out", str(tmp_path / "p.json"))
+@pytest.mark.parametrize(("args", "word"), [(("--seeds", "x-3"), "seeds"), (("--seeds", "1", "--flight", "0.01"), "--flight")])
+def test_bad_input_is_one_line_and_exits_nonzero(tmp_path, args, word):
+    """Unreadable seeds, or a flight too short for the planner to be called, end in one line naming it."""
+    result = _bench(*args, "--out", str(tmp_path / "p.json"))
     assert result.returncode != 0
-    assert result.stderr.strip().count("\n") == 0 and "seeds" in result.stderr
+    assert result.stderr.strip().count("\n") == 0 and word in result.stderr
     assert "Traceback" not in result.stderr
     assert not (tmp_path / "p.json").exists()

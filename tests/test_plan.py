@@ -252,6 +252,20 @@ def test_replan_keeps_the_plan_while_the_forecast_holds_still():
     assert again.status == "replanned" and again.searched
 
 
+def test_a_plan_that_no_longer_verifies_is_replaced_at_once_within_the_replan_period():
+    threats, goal = _vessel()
+    planner = Planner(PLANNER, np.random.default_rng(1))
+    first = planner.plan(0.0, np.array([-12.0, 4.0, 6.0]), np.zeros(3), threats, goal)
+    t_mid = 0.5 * (first.trajectory.t_start_s + first.trajectory.t_end_s)
+    ball = first.trajectory.kinematics(np.array([t_mid]))[0][0]
+    blocked = ThreatMap.static(spheres=[(ball, 0.8)])  # a new threat across the current plan, nothing else moved
+    p, v, _ = first.trajectory.kinematics(0.05)
+    result = planner.replan(0.05, p, v, blocked, goal)  # well inside the 0.2 s replan period
+    assert result.status == "replanned" and result.reason == "current plan no longer verifies"
+    times = np.linspace(0.05, result.trajectory.t_end_s, 400)
+    assert float(blocked.clearance(result.trajectory.kinematics(times)[0], times).min()) >= 0.0
+
+
 def test_planner_falls_back_to_kept_or_hold_when_the_goal_is_unreachable():
     threats, goal = _vessel()
     cfg = PlannerConfig(rrt=RrtConfig(time_budget_s=math.inf, max_iterations=60), time_budget_s=math.inf,

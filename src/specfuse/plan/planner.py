@@ -132,14 +132,11 @@ class Planner:
                                 None, None, "planned", "no plan yet")  # fmt: skip
         traj = last.trajectory
         pos = np.asarray(position, float)
-        valid = t_now < traj.t_end_s and self._verify(traj, threats, t_now)
         deviation = float(np.linalg.norm(pos - traj.kinematics(t_now)[0]))
         reason = ""
         if force:
             reason = "forced"
-        elif not valid:
-            reason = "current plan no longer verifies"
-        elif t_now - self._t_plan >= c.replan_period_s:
+        elif t_now - self._t_plan >= c.replan_period_s and t_now < traj.t_end_s:
             grid = np.linspace(t_now, traj.t_end_s, 16)
             shift = threats.max_shift_m(self._threats, grid) if self._threats is not None else math.inf
             goal_move = float(np.linalg.norm(goal.at(np.array([traj.t_end_s]))[0] - self._goal_end))
@@ -149,6 +146,9 @@ class Planner:
                 reason = f"goal moved {goal_move:.2f} m"
             elif deviation > c.replan_deviation_m:
                 reason = f"UAV {deviation:.2f} m off the reference"
+        # A search verifies what it returns, so the current plan is checked only when it would be kept.
+        if not reason and not (t_now < traj.t_end_s and self._verify(traj, threats, t_now)):
+            reason = "current plan no longer verifies"
         if not reason:
             ms = (time.perf_counter() - t_begin) * 1e3
             return PlanResult(traj, "kept", ms, last.cost, 0, "current plan still valid", searched=False)

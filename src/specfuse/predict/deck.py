@@ -46,8 +46,8 @@ _GATE_WEIGHTS = np.array([1.0, 1.0, 1.0]) @ np.linalg.pinv(np.vander(_tap_times,
 _MAX_REJECTS = 10
 _NAN3 = np.full(3, np.nan)
 _NAN3.flags.writeable = False
-_GRAVITY = np.array([0.0, 0.0, GRAVITY_MPS2])
-_GRAVITY.flags.writeable = False
+_NAN_XYZ = (math.nan, math.nan, math.nan)
+_GRAVITY_XYZ = (0.0, 0.0, GRAVITY_MPS2)
 _TRENDED = np.array([True, True, False, False, False, True])
 """Channels with a trend (forward motion in x, y; course changes in heading); the others have a level."""
 
@@ -114,13 +114,16 @@ class _Trend:
     def add(self, t: float, y: np.ndarray, dt: float) -> None:
         if self.t0 is None:
             self.t0 = t
-        self.s *= math.exp(-dt / self.tau_s)
+        s = self.s
+        s *= math.exp(-dt / self.tau_s)
         ok = np.isfinite(y)
         x = t - self.t0
         yy = np.where(ok, y, 0.0)
-        self.s += ok * np.array([[1.0], [x], [x * x], [0.0], [0.0]])
-        self.s[3] += yy
-        self.s[4] += x * yy
+        s[0] += ok
+        s[1] += ok * x
+        s[2] += ok * (x * x)
+        s[3] += yy
+        s[4] += x * yy
         self._coef = None
 
     def _coefficients(self) -> tuple[np.ndarray, np.ndarray]:
@@ -138,6 +141,11 @@ class _Trend:
         level, slope = self._coefficients()
         x = np.atleast_1d(t)[:, None] - (self.t0 or 0.0)
         return level + slope * x
+
+    def at(self, t: float) -> np.ndarray:
+        """The trend (6,) at one time ``t``: ``self(np.array([t]))[0]`` without the array handling."""
+        level, slope = self._coefficients()
+        return level + slope * (t - (self.t0 or 0.0))
 
 
 @dataclass(frozen=True)
@@ -182,6 +190,7 @@ class DeckPredictor:
     ) -> None:
         self.make_method = make_method
         self.geometry = geometry
+        self._imu_offset = [float(x) for x in np.asarray(geometry.imu_offset_m, float)]
         self.dt_s = 1.0 / rate_hz
         self.trend_tau_s = trend_tau_s
         self.gate = gate
@@ -197,15 +206,17 @@ class DeckPredictor:
         self._tick = -1
         self._last_good_t = -np.inf
         self._heading = None
-        self._window = np.full((_GATE_TAPS, 12), np.nan)  # recent values of 6 DoF, 3 rates, 3 accelerations
-        self._filled = np.zeros(12, dtype=int)  # consecutive valid ticks in the window
-        self._rejects = np.zeros(12, dtype=int)
-        self._resid_scale = np.full(12, np.nan)
+        # The spike gate's state per channel (6 DoF, 3 rates, 3 accelerations); plain lists, as the
+        # gate runs every tick on 12 numbers (numpy's per-call cost would dominate).
+        self._window = np.full((_GATE_TAPS, 12), np.nan)  # recent values
+        self._filled = [0] * 12  # consecutive valid ticks in the window
+        self._rejects = [0] * 12
+        self._resid_scale = [math.nan] * 12
         self._inertial_mean = np.full(6, np.nan)  # running means of the rates and accelerations (their biases)
         self._inertial_count = np.zeros(6)
-        self._last_gyro: tuple[float, np.ndarray] | None = None
-        self._last_raw = np.full(12, np.nan)
-        self._repeats = np.zeros(12, dtype=int)  # ticks each channel has repeated its value exactly
+        self._last_gyro: tuple[float, list[float]] | None = None
+        self._last_raw = [math.nan] * 12
+        self._repeats = [0] * 12  # ticks each channel has repeated its value exactly
         self._nis = 1.0
         self._spike_rate = 0.0
 
@@ -238,7 +249,7 @@ class DeckPredictor:
         if gap * self.dt_s > 1.0:
             self.stats.gaps_over_1s += 1
         if gap:
-            self._filled[:] = 0  # the spike gate's window is no longer contiguous
+            self._filled = [0] * 12  # the spike gate's window is no longer contiguous
             nan6 = np.full(6, np.nan)
             for _ in range(gap):
                 self.stats.missing_ticks += 1
@@ -255,7 +266,7 @@ class DeckPredictor:
             self._last_good_t = t_tick
             self.stats.accepted += 1
         self._trend.add(t_tick, clean[:6], self.dt_s)
-        trend = self._trend(np.array([t_tick]))[0]
+        trend = self._trend.at(t_tick)
         y = _to_track(clean[:6] - trend, trend[5])
         # The biases: a running mean, the plain mean of all samples until it spans trend_tau_s.
         inertial = clean[6:]
@@ -268,38 +279,40 @@ class DeckPredictor:
         rates = np.concatenate([nan3, unbiased[:3]])
         accels = np.concatenate([_to_track(unbiased[3:], trend[5]), nan3])
         self.method.update(y, rates, accels)
-        nis = self.method.innovation()[_LANDING_CHANNELS]
-        seen = np.isfinite(nis)
-        if seen.any():
-            mean_nis = min(float(nis[seen].mean()), 100.0)
+        seen = [x for x in self.method.innovation()[_LANDING_CHANNELS].tolist() if x == x]  # NaN: not measured
+        if seen:
+            total = 0.0
+            for x in seen:  # left to right, as numpy sums a few numbers (Python 3.12's sum() compensates)
+                total += x
+            mean_nis = min(total / len(seen), 100.0)
             self._nis += (1.0 - math.exp(-self.dt_s / 2.0)) * (mean_nis - self._nis)
 
     def _observe(self, t: float, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """IMU sample -> CG position, attitude, Euler rates from the gyro's body rates, and the
-        CG's world acceleration from the specific force."""
-        att, gyro, force, gnss = s[0:3], s[3:6], s[6:9], s[9:12]
-        r = self.geometry.imu_offset_m
-        cg = gnss - _rotate(att, r)
+        CG's world acceleration from the specific force (scalar maths: this runs every tick)."""
+        v = s.tolist()
+        att, gyro, force, gnss = v[0:3], v[3:6], v[6:9], v[9:12]
+        r = self._imu_offset
+        cg = [a - b for a, b in zip(gnss, _rotate(att, r))]
         # alpha from the gyro's change over the last tick (its bias cancels); unknown after a gap
-        alpha = _NAN3
-        if self._last_gyro is not None and 0.0 < t - self._last_gyro[0] <= 1.5 * self.dt_s:
-            alpha = (gyro - self._last_gyro[1]) / (t - self._last_gyro[0])
-        if np.isfinite(gyro).all() and math.isfinite(t):
+        alpha = _NAN_XYZ
+        last = self._last_gyro
+        if last is not None and 0.0 < t - last[0] <= 1.5 * self.dt_s:
+            alpha = [(a - b) / (t - last[0]) for a, b in zip(gyro, last[1])]
+        if all(map(math.isfinite, gyro)) and math.isfinite(t):
             self._last_gyro = (t, gyro)
         # An inf channel or a missing attitude leaves NaN (missing), as it should.
-        with np.errstate(invalid="ignore"):
-            lever = _cross(alpha, r) + _cross(gyro, _cross(gyro, r))
-            accel = _rotate(att, force - lever) - _GRAVITY
-            phi, theta = att[0], att[1]
-            sf, cf, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
-        euler_rate = np.array(
-            [
-                gyro[0] + (gyro[1] * sf + gyro[2] * cf) * tt,
-                gyro[1] * cf - gyro[2] * sf,
-                (gyro[1] * sf + gyro[2] * cf) / ct,
-            ]
-        )
-        return np.concatenate([cg, att]), euler_rate, accel
+        lever = [a + b for a, b in zip(_cross(alpha, r), _cross(gyro, _cross(gyro, r)))]
+        accel = [a - b for a, b in zip(_rotate(att, [f - q for f, q in zip(force, lever)]), _GRAVITY_XYZ)]
+        phi, theta = att[0], att[1]
+        sf, cf = (math.sin(phi), math.cos(phi)) if math.isfinite(phi) else (math.nan, math.nan)
+        tt, ct = (math.tan(theta), math.cos(theta)) if math.isfinite(theta) else (math.nan, math.nan)
+        euler_rate = [
+            gyro[0] + (gyro[1] * sf + gyro[2] * cf) * tt,
+            gyro[1] * cf - gyro[2] * sf,
+            (gyro[1] * sf + gyro[2] * cf) / ct,
+        ]
+        return np.array(cg + att), np.array(euler_rate), np.array(accel)
 
     def _unwrap_heading(self, att: np.ndarray) -> np.ndarray:
         if not np.isfinite(att[2]):
@@ -315,40 +328,44 @@ class DeckPredictor:
 
         A rejected sample is replaced in the window by its prediction; after
         ``_MAX_REJECTS`` rejections in a row the channel restarts (a real step, not a spike).
-        A frozen channel (the same value for ``frozen_s``) is missing first.
+        A frozen channel (the same value for ``frozen_s``) is missing first. The residual scale
+        is the running mean absolute residual of every judged sample, clipped at the threshold
+        (winsorised): spikes cannot inflate it, and rejections cannot shrink it.
         """
-        self._repeats = np.where(v == self._last_raw, self._repeats + 1, 0)
-        self._last_raw = v
-        frozen = self._repeats >= self._frozen_ticks
-        if frozen.any():
+        values = v.tolist()
+        repeats = [n + 1 if a == b else 0 for a, b, n in zip(values, self._last_raw, self._repeats)]
+        self._repeats, self._last_raw = repeats, values
+        if max(repeats) >= self._frozen_ticks:
             self.stats.frozen += 1
-            v = np.where(frozen, np.nan, v)
+            values = [math.nan if n >= self._frozen_ticks else a for a, n in zip(values, repeats)]
         buf = self._window
-        have = self._filled >= _GATE_TAPS
-        pred = _GATE_WEIGHTS @ buf
-        resid = np.abs(v - pred)
-        judged = have & np.isfinite(v) & np.isfinite(self._resid_scale)
-        spike = judged & (resid > self.gate * self._resid_scale) & (self._rejects < _MAX_REJECTS)
-        # Learn the residual's mean absolute value from every judged sample, clipped at the
-        # threshold (winsorised): spikes cannot inflate it, and rejections cannot shrink it.
-        learn = have & np.isfinite(v)
-        first = learn & ~np.isfinite(self._resid_scale)
-        self._resid_scale[first] = resid[first]
-        upd = learn & ~first
-        clipped = np.minimum(resid[upd], self.gate * self._resid_scale[upd])
-        self._resid_scale[upd] += 0.02 * (clipped - self._resid_scale[upd])
-        self._resid_scale = np.maximum(self._resid_scale, 1e-9)
-        out = np.where(spike, np.nan, v)
-        ok = np.isfinite(out)
-        rejected_before = self._rejects
-        self._rejects = np.where(spike, self._rejects + 1, 0)
+        pred = (_GATE_WEIGHTS @ buf).tolist()
+        gate, scale, filled, rejects = self.gate, self._resid_scale, self._filled, self._rejects
+        row, out, any_spike, dof_spike = [], [], False, False
+        for i in range(12):
+            x, p, sc = values[i], pred[i], scale[i]
+            resid = abs(x - p)
+            learn = filled[i] >= _GATE_TAPS and math.isfinite(x)
+            spike = learn and math.isfinite(sc) and resid > gate * sc and rejects[i] < _MAX_REJECTS
+            if learn:
+                if not math.isfinite(sc):
+                    sc = resid
+                else:
+                    cap = gate * sc
+                    sc += 0.02 * ((cap if cap != cap or resid > cap else resid) - sc)  # np.minimum: NaN wins
+            scale[i] = sc if (sc != sc or sc >= 1e-9) else 1e-9  # np.maximum: NaN wins
+            ok = not spike and math.isfinite(x)
+            row.append(x if ok else (p if spike else math.nan))
+            out.append(math.nan if spike else x)
+            filled[i] = 1 if (ok and rejects[i] >= _MAX_REJECTS) else (filled[i] + 1 if (ok or spike) else 0)
+            rejects[i] = rejects[i] + 1 if spike else 0
+            any_spike |= spike
+            dof_spike |= spike and i < 6
         buf[:-1] = buf[1:]
-        buf[-1] = np.where(ok, out, np.where(spike, pred, np.nan))
-        restart = ok & (rejected_before >= _MAX_REJECTS)
-        self._filled = np.where(restart, 1, np.where(ok | spike, self._filled + 1, 0))
-        self.stats.spikes += int(spike.any())
-        self._spike_rate += 0.01 * (float(spike[:6].any()) - self._spike_rate)
-        return out
+        buf[-1] = row
+        self.stats.spikes += int(any_spike)
+        self._spike_rate += 0.01 * (float(dof_spike) - self._spike_rate)
+        return np.array(out)
 
     # -- output ---------------------------------------------------------------------------
     @property
@@ -381,7 +398,7 @@ class DeckPredictor:
         times = np.atleast_1d(np.asarray(times_s, float))
         f = self.method.forecast(np.maximum(times - self.t_last, 0.0))
         trend = self._trend(times)
-        psi = self._trend(np.array([self.t_last]))[0, 5]
+        psi = self._trend.at(self.t_last)[5]
         c, s = np.cos(psi), np.sin(psi)
         r_track = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         cg = trend[:, :3] + f.mean[:, :3] @ r_track.T
@@ -418,23 +435,21 @@ def _to_track(resid: np.ndarray, psi: float) -> np.ndarray:
     return out
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` of two 3-vectors (``np.cross`` costs ~25 us a call in its axis handling)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    """``a x b`` of two 3-vectors as plain floats."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
-def _rotate(att: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """``R(roll, pitch, heading) @ r`` for one attitude (scalar maths: this runs every tick)."""
-    if not np.isfinite(att).all():
-        return np.full(3, np.nan)
+def _rotate(att: list[float], r: list[float]) -> list[float] | tuple[float, ...]:
+    """``R(roll, pitch, heading) @ r`` for one attitude, as plain floats (NaN if the attitude is not finite)."""
+    if not all(map(math.isfinite, att)):
+        return _NAN_XYZ
     cr, sr = math.cos(att[0]), math.sin(att[0])
     cp, sp = math.cos(att[1]), math.sin(att[1])
     cy, sy = math.cos(att[2]), math.sin(att[2])
     x, y, z = r
-    return np.array(
-        [
-            cy * cp * x + (cy * sp * sr - sy * cr) * y + (cy * sp * cr + sy * sr) * z,
-            sy * cp * x + (sy * sp * sr + cy * cr) * y + (sy * sp * cr - cy * sr) * z,
-            -sp * x + cp * sr * y + cp * cr * z,
-        ]
-    )
+    return [
+        cy * cp * x + (cy * sp * sr - sy * cr) * y + (cy * sp * cr + sy * sr) * z,
+        sy * cp * x + (sy * sp * sr + cy * cr) * y + (sy * sp * cr - cy * sr) * z,
+        -sp * x + cp * sr * y + cp * cr * z,
+    ]

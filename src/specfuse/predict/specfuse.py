@@ -159,6 +159,9 @@ class SpecFusePredictor:
         self._derivative = np.where(np.isfinite(accel_var), 2, 1)  # what each channel's second measurement is
         self._r_derivative = np.where(self._derivative == 2, accel_var, rate_var)
         self._derivative_used = np.isfinite(self._r_derivative)
+        self._accel_channel = self._derivative == 2
+        self._nan = np.full(n_channels, np.nan)
+        self._nan.flags.writeable = False
         self._n_hist = int(round(cfg.history_s / self.step_s))
         self._hist = np.zeros((2, self.c, self._n_hist))  # value (prior if missing), derivative; at step mod n
         self._valid = np.zeros((2, self.c, self._n_hist), dtype=bool)
@@ -188,10 +191,9 @@ class SpecFusePredictor:
         ok = np.isfinite(y)
         self._acc[0] += np.where(ok, y, 0.0)  # adding 0.0 leaves a sum as it was
         self._cnt[0] += ok
-        nan = np.full(self.c, np.nan)
-        rate = nan if rate is None else np.asarray(rate, float)
-        accel = nan if accel is None else np.asarray(accel, float)
-        derivative = np.where(self._derivative == 2, accel, rate)
+        rate = self._nan if rate is None else np.asarray(rate, float)
+        accel = self._nan if accel is None else np.asarray(accel, float)
+        derivative = np.where(self._accel_channel, accel, rate)
         okd = np.isfinite(derivative) & self._derivative_used
         self._acc[1] += np.where(okd, derivative, 0.0)
         self._cnt[1] += okd

@@ -123,6 +123,15 @@ def main() -> None:
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",
     ]
+    ref = s.get("reference_tangential_rmse")
+    if ref:
+        lines += [
+            "",
+            "The SVR's correction against the truth, paired within each trial: over the final approach (`descend` and "
+            "`touchdown`, each cycle's reference up to 0.5 s ahead), the deck-plane RMS error of the reference velocity "
+            f"against the true pad velocity is {ref['mean_svr_mps']} m/s with the correction and {ref['mean_forecast_mps']} "
+            f"m/s without it (mean over {ref['trials']} trials; lower with it in {ref['svr_lower']}).",
+        ]
     if without is not None:
         w = without
         lines += [

@@ -59,6 +59,9 @@ def test_nominal_trial_flies_the_phases_in_order_and_is_deterministic(nominal):
     # The SVR learned in the loop and was scored against the forecast (its weight is earned, not set).
     vm = nominal.velocity_matching
     assert vm is not None and 0.0 <= vm["svr_weight"] <= 1.0 and vm["svr_rmse_mps"] > 0 and vm["forecast_rmse_mps"] > 0
+    # Its effect on the final approach's reference is scored against the truth, on every final-phase cycle.
+    paired = vm["reference_tangential_rmse_mps"]
+    assert paired["cycles"] == int(close.sum()) and 0.0 < paired["svr"] < 0.5 and 0.0 < paired["forecast"] < 0.5
     again = run_trial(TrialConfig(PAPER, 2, **FAST))
     np.testing.assert_array_equal(again.log.uav_m, log.uav_m)
     assert again.events == nominal.events

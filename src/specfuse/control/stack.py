@@ -96,6 +96,12 @@ class CycleOutput:
     p_conf: float
     saturated: bool
     timings_ms: dict[str, float]
+    reference_times_s: np.ndarray | None = None
+    """The times (N+1,) of the reference's states (from the cycle time plus the actuation delay), s."""
+    reference_velocity_mps: np.ndarray | None = None
+    """The reference velocities (N+1, 3) there, world ENU, as the MPC got them."""
+    unmatched_velocity_mps: np.ndarray | None = None
+    """The same without the SVR's correction (equal to them where the SVR does not act)."""
 
 
 class OnboardStack:
@@ -209,6 +215,7 @@ class OnboardStack:
         if phase is Phase.APPROACH and self.planner is not None:
             ref = self._planned(t_s, pad, state, ref)
         t3 = clock()
+        unmatched = ref.state[:, 3:]
         if self.matcher is not None:
             ref = self._matched(pad, ref, phase)
         t3b = clock()
@@ -223,7 +230,8 @@ class OnboardStack:
         self._saturated = cmd.saturated
         ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t3b), (t3b, t4), (t4, t5))]
         timings = dict(zip(MODULES, [*ms, sum(ms)]))
-        return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], self._pad_1s, pad.p_conf, cmd.saturated, timings)
+        return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], self._pad_1s, pad.p_conf, cmd.saturated, timings,
+                           pad.times_s[: ref.state.shape[0]], ref.state[:, 3:], unmatched)  # fmt: skip
 
     # -- helpers --------------------------------------------------------------------------
     def _outlook(self, t_s: float) -> PadOutlook:

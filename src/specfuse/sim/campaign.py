@@ -105,6 +105,14 @@ def summarise(rows: list[dict]) -> dict:
     # Each trial plans once in full, then replans: the median over trials of each trial's median.
     planner = {key: [r["module_ms"][key]["median"] for r in rows if key in r["module_ms"]]
                for key in ("plan_full", "replan", "replan_search")}  # fmt: skip
+    # The SVR's effect on the final approach's velocity reference, paired within each trial.
+    paired = [r["velocity_matching"]["reference_tangential_rmse_mps"] for r in rows
+              if (r.get("velocity_matching") or {}).get("reference_tangential_rmse_mps")]  # fmt: skip
+    reference = None
+    if paired:
+        reference = {"trials": len(paired), "svr_lower": sum(p["svr"] < p["forecast"] for p in paired),
+                     "mean_svr_mps": round(float(np.mean([p["svr"] for p in paired])), 4),
+                     "mean_forecast_mps": round(float(np.mean([p["forecast"] for p in paired])), 4)}  # fmt: skip
     return {
         "trials": n,
         "success_rate": round(sum(r["success"] for r in rows) / n, 4) if n else None,
@@ -119,5 +127,6 @@ def summarise(rows: list[dict]) -> dict:
         "cycle_ms_median": round(float(np.median(cycles)), 4) if cycles else None,
         "cycle_ms_p99_max": round(float(np.max(p99)), 4) if p99 else None,
         **{f"{key}_ms_median": round(float(np.median(v)), 4) if v else None for key, v in planner.items()},
+        "reference_tangential_rmse": reference,
         "outcomes": outcomes,
     }

@@ -208,6 +208,7 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
         return w
 
     log_uav, log_est, log_ref, log_phase, log_conf = [], [], [], [], []
+    final_refs: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # final approach: times, reference v, without the SVR
     timings: dict[str, list[float]] = {}
     forecasts: list[tuple[float, np.ndarray]] = []
     touchdown: Touchdown | None = None
@@ -237,6 +238,9 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
         log_ref.append(out.reference_m)
         log_phase.append(out.phase.value)
         log_conf.append(out.p_conf)
+        if out.phase in _MATCHED_PHASES and out.reference_velocity_mps is not None:
+            ahead = out.reference_times_s - out.reference_times_s[0] <= _MATCHED_AHEAD_S + 1e-9
+            final_refs.append((out.reference_times_s[ahead], out.reference_velocity_mps[ahead], out.unmatched_velocity_mps[ahead]))
         if out.phase is trigger and not triggered:
             triggered = True
             if f.gust_peak_mps:
@@ -299,15 +303,45 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
         wall_s=time.perf_counter() - wall0,
         warmup_wall_s=warmup_wall,
         log=log,
-        velocity_matching=_matching_summary(stack),
+        velocity_matching=_matching_summary(stack, world, final_refs),
     )
 
 
-def _matching_summary(stack: OnboardStack) -> dict | None:
-    """The velocity matcher's state at the end of the flight: the SVR's weight and both RMS errors."""
+_MATCHED_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
+"""The phases the SVR's correction acts in (:meth:`OnboardStack._matched`)."""
+_MATCHED_AHEAD_S = 0.5
+"""How far along each cycle's reference its velocity is compared with the truth, s (the SVR's
+correction is zero at the first state, where its prediction is anchored on the latest observation)."""
+
+
+def _matching_summary(stack: OnboardStack, world: World, final_refs: list) -> dict | None:
+    """The velocity matcher at the end of the flight (the SVR's weight, both RMS errors against the
+    nowcast) and, against the truth, the reference velocity's tangential error over the final approach.
+
+    ``reference_tangential_rmse_mps``: RMS, over the cycles in ``descend``/``touchdown`` and each one's
+    reference states up to ``_MATCHED_AHEAD_S`` ahead, of the deck-plane part of (reference velocity -
+    true pad velocity at that state's time), with the SVR's correction (``svr``) and without it
+    (``forecast``). Both come from the same cycles of the same flight, so their difference is the
+    SVR's effect on the velocity the MPC is asked to fly, free of the trial-to-trial spread that a
+    comparison of touchdowns carries.
+    """
     m = stack.matcher
     if m is None:
         return None
     forecast, svr = m.rmse_mps
-    return {"svr_weight": round(m.weight, 3), "forecast_rmse_mps": round(forecast, 4), "svr_rmse_mps": round(svr, 4)}
+    out = {"svr_weight": round(m.weight, 3), "forecast_rmse_mps": round(forecast, 4), "svr_rmse_mps": round(svr, 4)}
+    if final_refs:
+        times = np.concatenate([t for t, _, _ in final_refs])
+        truth = world.vessel.point(times, world.pad_offset_m)
+        normal = truth.rotation[:, :, 2]
+
+        def tangential_rms(v: np.ndarray) -> float:
+            e = v - truth.velocity
+            e -= np.sum(e * normal, axis=1, keepdims=True) * normal
+            return round(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))), 5)
+
+        out["reference_tangential_rmse_mps"] = {"svr": tangential_rms(np.concatenate([v for _, v, _ in final_refs])),
+                                                "forecast": tangential_rms(np.concatenate([u for _, _, u in final_refs])),
+                                                "cycles": len(final_refs)}  # fmt: skip
+    return out
 

@@ -132,20 +132,19 @@ class Planner:
                                 None, None, "planned", "no plan yet")  # fmt: skip
         traj = last.trajectory
         pos = np.asarray(position, float)
-        deviation = float(np.linalg.norm(pos - traj.kinematics(t_now)[0]))
         reason = ""
         if force:
             reason = "forced"
         elif t_now - self._t_plan >= c.replan_period_s and t_now < traj.t_end_s:
+            # The reasons in order, each computed only if the one before it did not fire.
             grid = np.linspace(t_now, traj.t_end_s, 16)
             shift = threats.max_shift_m(self._threats, grid) if self._threats is not None else math.inf
-            goal_move = float(np.linalg.norm(goal.at(np.array([traj.t_end_s]))[0] - self._goal_end))
             if shift > c.replan_shift_m:
                 reason = f"forecast moved {shift:.2f} m"
-            elif goal_move > c.replan_shift_m:
-                reason = f"goal moved {goal_move:.2f} m"
-            elif deviation > c.replan_deviation_m:
-                reason = f"UAV {deviation:.2f} m off the reference"
+            elif (moved := float(np.linalg.norm(goal.at(np.array([traj.t_end_s]))[0] - self._goal_end))) > c.replan_shift_m:
+                reason = f"goal moved {moved:.2f} m"
+            elif (off := float(np.linalg.norm(pos - traj.kinematics(t_now)[0]))) > c.replan_deviation_m:
+                reason = f"UAV {off:.2f} m off the reference"
         # A search verifies what it returns, so the current plan is checked only when it would be kept.
         if not reason and not (t_now < traj.t_end_s and self._verify(traj, threats, t_now)):
             reason = "current plan no longer verifies"

@@ -30,6 +30,7 @@ from specfuse.sim.touchdown import Touchdown, TouchdownLimits, evaluate_touchdow
 from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, X40, Quadrotor, QuadrotorParams
 from specfuse.vehicle.sensors import UavSensors, UavSensorSpec
 from specfuse.world.build import World, build_world
+from specfuse.world.vessel import DeckState
 from specfuse.world.wind import Gust
 
 _BATTERY_NOISE_V = 0.02
@@ -303,7 +304,7 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
         wall_s=time.perf_counter() - wall0,
         warmup_wall_s=warmup_wall,
         log=log,
-        velocity_matching=_matching_summary(stack, world, final_refs),
+        velocity_matching=_matching_summary(stack, pad_truth, final_refs),
     )
 
 
@@ -314,7 +315,7 @@ _MATCHED_AHEAD_S = 0.5
 correction is zero at the first state, where its prediction is anchored on the latest observation)."""
 
 
-def _matching_summary(stack: OnboardStack, world: World, final_refs: list) -> dict | None:
+def _matching_summary(stack: OnboardStack, pad_truth: DeckState, final_refs: list) -> dict | None:
     """The velocity matcher at the end of the flight (the SVR's weight, both RMS errors against the
     nowcast) and, against the truth, the reference velocity's tangential error over the final approach.
 
@@ -323,7 +324,9 @@ def _matching_summary(stack: OnboardStack, world: World, final_refs: list) -> di
     true pad velocity at that state's time), with the SVR's correction (``svr``) and without it
     (``forecast``). Both come from the same cycles of the same flight, so their difference is the
     SVR's effect on the velocity the MPC is asked to fly, free of the trial-to-trial spread that a
-    comparison of touchdowns carries.
+    comparison of touchdowns carries. The truth is the flight's own pad truth on the control grid,
+    interpolated linearly (at 20 ms a relative error of about 1e-4 for 4-8 s waves); reference states
+    past the grid's end are left out.
     """
     m = stack.matcher
     if m is None:
@@ -332,11 +335,14 @@ def _matching_summary(stack: OnboardStack, world: World, final_refs: list) -> di
     out = {"svr_weight": round(m.weight, 3), "forecast_rmse_mps": round(forecast, 4), "svr_rmse_mps": round(svr, 4)}
     if final_refs:
         times = np.concatenate([t for t, _, _ in final_refs])
-        truth = world.vessel.point(times, world.pad_offset_m)
-        normal = truth.rotation[:, :, 2]
+        inside = times <= pad_truth.t[-1]
+        times = times[inside]
+        grid = pad_truth.t
+        v_pad = np.column_stack([np.interp(times, grid, pad_truth.velocity[:, i]) for i in range(3)])
+        normal = np.column_stack([np.interp(times, grid, pad_truth.rotation[:, i, 2]) for i in range(3)])
 
         def tangential_rms(v: np.ndarray) -> float:
-            e = v - truth.velocity
+            e = v[inside] - v_pad
             e -= np.sum(e * normal, axis=1, keepdims=True) * normal
             return round(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))), 5)
 

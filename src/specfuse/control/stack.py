@@ -48,6 +48,8 @@ PREDICTION_SCORE_HORIZON_S = 1.0
 """Horizon at which each cycle's pad forecast is scored (``prediction_error_cm``), s."""
 
 MODULES = ("predict", "estimate", "plan", "svr", "mpc", "control", "cycle")
+MATCHED_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
+"""The phases in which the velocity matcher corrects the reference (the final approach)."""
 """The timed parts of a cycle, in order; ``cycle`` is their sum."""
 
 
@@ -303,7 +305,7 @@ class OnboardStack:
         tau = pad.times_s - pad.times_s[0]
         ahead = np.array([np.interp(self.matcher.config.skill_horizon_s, tau, pad.velocity_mps[:, i]) for i in range(3)])
         self.matcher.observe(float(pad.times_s[0]), pad.velocity_mps[0], ahead)
-        if phase not in (Phase.DESCEND, Phase.TOUCHDOWN):
+        if phase not in MATCHED_PHASES:
             return ref
         n = ref.state.shape[0]
         dv = self.matcher.correction(tau[:n], pad.velocity_mps[:n], pad.normal[:n])

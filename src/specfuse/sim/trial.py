@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from specfuse.control.stack import OnboardStack, StackConfig
+from specfuse.control.stack import MATCHED_PHASES, OnboardStack, StackConfig
 from specfuse.control.supervisor import Phase
 from specfuse.errors import InputError
 from specfuse.predict.deck import DeckGeometry
@@ -239,7 +239,7 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
         log_ref.append(out.reference_m)
         log_phase.append(out.phase.value)
         log_conf.append(out.p_conf)
-        if out.phase in _MATCHED_PHASES and out.reference_velocity_mps is not None:
+        if out.phase in MATCHED_PHASES and out.reference_velocity_mps is not None:
             ahead = out.reference_times_s - out.reference_times_s[0] <= _MATCHED_AHEAD_S + 1e-9
             final_refs.append((out.reference_times_s[ahead], out.reference_velocity_mps[ahead], out.unmatched_velocity_mps[ahead]))
         if out.phase is trigger and not triggered:
@@ -308,8 +308,6 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
     )
 
 
-_MATCHED_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
-"""The phases the SVR's correction acts in (:meth:`OnboardStack._matched`)."""
 _MATCHED_AHEAD_S = 0.5
 """How far along each cycle's reference its velocity is compared with the truth, s (the SVR's
 correction is zero at the first state, where its prediction is anchored on the latest observation)."""
@@ -334,10 +332,9 @@ def _matching_summary(stack: OnboardStack, pad_truth: DeckState, final_refs: lis
     forecast, svr = m.rmse_mps
     out = {"svr_weight": round(m.weight, 3), "forecast_rmse_mps": round(forecast, 4), "svr_rmse_mps": round(svr, 4)}
     if final_refs:
-        times = np.concatenate([t for t, _, _ in final_refs])
+        times, matched, plain = (np.concatenate(parts) for parts in zip(*final_refs))
         inside = times <= pad_truth.t[-1]
-        times = times[inside]
-        grid = pad_truth.t
+        times, grid = times[inside], pad_truth.t
         v_pad = np.column_stack([np.interp(times, grid, pad_truth.velocity[:, i]) for i in range(3)])
         normal = np.column_stack([np.interp(times, grid, pad_truth.rotation[:, i, 2]) for i in range(3)])
 
@@ -346,8 +343,7 @@ def _matching_summary(stack: OnboardStack, pad_truth: DeckState, final_refs: lis
             e -= np.sum(e * normal, axis=1, keepdims=True) * normal
             return round(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))), 5)
 
-        out["reference_tangential_rmse_mps"] = {"svr": tangential_rms(np.concatenate([v for _, v, _ in final_refs])),
-                                                "forecast": tangential_rms(np.concatenate([u for _, _, u in final_refs])),
+        out["reference_tangential_rmse_mps"] = {"svr": tangential_rms(matched), "forecast": tangential_rms(plain),
                                                 "cycles": len(final_refs)}  # fmt: skip
     return out
 

@@ -40,11 +40,17 @@ class Goal:
         times = np.atleast_1d(np.asarray(times_s, float))
         return np.asarray(self.position(times), float).reshape(times.size, 3)
 
+    def state(self, times_s: np.ndarray, dt_s: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+        """Centre and its velocity (K, 3) each at ``times_s`` (K,): one evaluation of ``position``
+        at the times and both central-difference neighbours (a planning call needs both together)."""
+        times = np.atleast_1d(np.asarray(times_s, float))
+        k = times.size
+        all_ = self.at(np.concatenate([times, times + dt_s, times - dt_s]))
+        return all_[:k], (all_[k : 2 * k] - all_[2 * k :]) / (2.0 * dt_s)
+
     def velocity(self, times_s: np.ndarray, dt_s: float = 0.02) -> np.ndarray:
         """Velocity of the centre (K, 3), m/s."""
-        times = np.atleast_1d(np.asarray(times_s, float))
-        both = self.at(np.concatenate([times + dt_s, times - dt_s]))
-        return (both[: times.size] - both[times.size :]) / (2.0 * dt_s)
+        return self.state(times_s, dt_s)[1]
 
     @classmethod
     def fixed(cls, point_m: np.ndarray, radius_m: float = 0.3) -> Goal:

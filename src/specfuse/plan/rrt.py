@@ -183,8 +183,13 @@ class _Search:
         else:
             self.t_lo = self.t_hi = t0
             g_times = np.array([t0])
-        g_pos = goal.at(g_times) if g_times.size else np.zeros((0, 3))
-        g_vel = goal.velocity(g_times) if (st and g_times.size) else np.zeros_like(g_pos)
+        if not g_times.size:
+            g_pos = g_vel = np.zeros((0, 3))
+        elif st:
+            g_pos, g_vel = goal.state(g_times)
+        else:
+            g_pos = goal.at(g_times)
+            g_vel = np.zeros_like(g_pos)
         if g_times.size:  # a goal centre inside a threat is no goal
             ok = threats.clearance(g_pos, g_times) >= 0.0
             g_times, g_pos, g_vel = g_times[ok], g_pos[ok], g_vel[ok]
@@ -288,8 +293,10 @@ class _Search:
             par = self._add(float(t[j + 1]), p[j + 1], ve[j], float(dur[j]), par, float(edge[j]), False)
         if good:
             last = par
-            gp = self.goal_obj.at(self.T[last : last + 1])[0]
-            gv = self.goal_obj.velocity(self.T[last : last + 1])[0] if self.st else np.zeros(3)
+            if self.st:
+                gp, gv = (a[0] for a in self.goal_obj.state(self.T[last : last + 1]))
+            else:
+                gp, gv = self.goal_obj.at(self.T[last : last + 1])[0], np.zeros(3)
             jump = gv - self.V[last]
             inside = float(np.linalg.norm(self.P[last] - gp)) <= self.goal_obj.radius_m
             if inside and (not self.st or float(jump @ jump) <= (0.5 * self.amax * self.D[last]) ** 2):

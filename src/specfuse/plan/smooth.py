@@ -229,8 +229,7 @@ class TrajectoryOptimizer:
             t1 = t0 + scale * span
             ref = pruned.copy()
             ref[:, 0] = t0 + scale * (pruned[:, 0] - t0)
-            gp = goal.at(np.array([t1]))[0] if space_time else pruned[-1, 1:]
-            gv = goal.velocity(np.array([t1]))[0] if space_time else np.zeros(3)
+            gp, gv = (a[0] for a in goal.state(np.array([t1]))) if space_time else (pruned[-1, 1:], np.zeros(3))
             # The goal moves on while the plan is stretched: shear the reference onto it.
             ref[:, 1:] += np.outer((ref[:, 0] - t0) / max(t1 - t0, 1e-9), gp - pruned[-1, 1:])
             fine = self.fit(t0, t1, s0, gp, gv, ref, yaw_rad)

@@ -13,9 +13,10 @@ import pytest
 from scipy import linalg
 
 from specfuse.control.attitude import AttitudeGains, GeometricController
+from specfuse.control.stack import StackConfig
 from specfuse.conventions import GRAVITY_MPS2
 from specfuse.errors import InputError
-from specfuse.vehicle.quadrotor import BODY_RATE, POSITION, QUATERNION, X40, Quadrotor, rotation_matrix
+from specfuse.vehicle.quadrotor import BODY_RATE, POSITION, QUATERNION, VELOCITY, X40, Quadrotor, rotation_matrix
 
 PLANT = Quadrotor(X40)
 DT = 0.02
@@ -105,6 +106,38 @@ def test_hover_holds_altitude_and_position():
     assert drift.max() < 0.01
     assert not any(c.saturated for c in cmds)
     np.testing.assert_allclose(cmds[-1].collective_n, X40.mass_kg * GRAVITY_MPS2, rtol=1e-6)
+
+
+def _best_delay_s(commanded: np.ndarray, flown: np.ndarray, candidates: np.ndarray) -> float:
+    """The pure delay that best aligns a flown acceleration (mean over each period) with the command."""
+    t = np.arange(commanded.size) * DT
+    late = t > 1.0
+    err = [np.mean((flown[late] - np.interp(t[late] + 0.5 * DT - d, t, commanded)) ** 2) for d in candidates]
+    return float(candidates[int(np.argmin(err))])
+
+
+def test_the_stacks_actuation_delay_is_the_flown_lag_of_the_horizontal_acceleration():
+    # A smooth random acceleration command (white noise low-passed over 0.3 s, 1 m/s^2 RMS per axis)
+    # flown by the controller and the real plant: the horizontal acceleration follows the command
+    # about 0.12 s late (the attitude loop, then the motors), the vertical about 0.04 s (the motors
+    # alone). The MPC plans from the state that far ahead, so the two must agree.
+    rng = np.random.default_rng(3)
+    n = 1000
+    noise, accel = rng.normal(size=(n, 3)), np.zeros((n, 3))
+    for k in range(1, n):
+        accel[k] = accel[k - 1] + (DT / 0.3) * (3.0 * noise[k] - accel[k - 1])
+    accel /= accel.std(axis=0)
+    ctl, x, velocity = GeometricController(PLANT), PLANT.hover_state([0.0, 0.0, 20.0]), []
+    for k in range(n):
+        cmd = ctl.command(accel[k], 0.0, x[QUATERNION], x[BODY_RATE])
+        x = PLANT.step(x, cmd.motor_thrusts_n, DT, calm, k * DT)
+        velocity.append(x[VELOCITY].copy())
+    flown = np.diff(np.vstack([np.zeros(3), velocity]), axis=0) / DT
+    candidates = np.arange(0.0, 0.2001, 0.005)
+    horizontal = [_best_delay_s(accel[:, ax], flown[:, ax], candidates) for ax in (0, 1)]
+    vertical = _best_delay_s(accel[:, 2], flown[:, 2], candidates)
+    assert all(0.10 <= d <= 0.14 for d in horizontal) and 0.02 <= vertical <= 0.06
+    assert abs(StackConfig().actuation_delay_s - float(np.mean(horizontal))) <= 0.015
 
 
 def test_tilt_limit_bounds_the_desired_and_the_flown_attitude():

@@ -48,9 +48,9 @@ PREDICTION_SCORE_HORIZON_S = 1.0
 """Horizon at which each cycle's pad forecast is scored (``prediction_error_cm``), s."""
 
 MODULES = ("predict", "estimate", "plan", "svr", "mpc", "control", "cycle")
+"""The timed parts of a cycle, in order; ``cycle`` is their sum."""
 MATCHED_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
 """The phases in which the velocity matcher corrects the reference (the final approach)."""
-"""The timed parts of a cycle, in order; ``cycle`` is their sum."""
 
 
 @dataclass(frozen=True)
@@ -60,11 +60,17 @@ class StackConfig:
     The MPC may ask for 6 m/s^2 upward (3 down, 4 horizontally): close above the paper-sim deck
     the UAV follows heave accelerations of up to ~3 m/s^2 under downdrafts of ~2 m/s^2, and with
     4 m/s^2 a rising deck caught up with it (seed 45).
+
+    ``actuation_delay_s``: the MPC plans from the state this far ahead and the pad forecast starts
+    there, since a command takes that long to become acceleration. 0.12 s is the lag of the
+    horizontal acceleration behind the command through the attitude loop and the motors, fitted as a
+    pure delay on the real plant (``test_attitude.py``; the vertical axis, the motors alone, lags
+    about 0.04 s). With 0.08 s the UAV's acceleration overshot the command in the final approach.
     """
 
     method: str = "specfuse"
     dt_s: float = 0.02
-    actuation_delay_s: float = 0.08
+    actuation_delay_s: float = 0.12
     mpc: MpcConfig = field(
         default_factory=lambda: MpcConfig(
             q_position=(1000.0, 1000.0, 400.0),

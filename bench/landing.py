@@ -32,9 +32,17 @@ from specfuse.sim.campaign import done_seeds, run_campaign, summarise  # noqa: E
 from specfuse.sim.trial import MAX_FLIGHT_S, TrialConfig, run_trial  # noqa: E402
 
 HERE = Path(__file__).parent
-TRIAL_30S_SEED = 44
+TRIAL_30S_S = 30.0
+"""Issue 4's timed trial: 30 s of closed-loop flight (target: under 3 s of wall time on one core)."""
 PAPER = {"success_rate": 0.988, "mean_deviation_cm": 4.8, "prediction_error_cm": 3.2, "latency_ms": 82.0, "peak_ram_mb": 268.0,
          "plan_ms": 41.7}
+
+
+def _first_seed_airborne_after(rows: list[dict], flight_s: float) -> int:
+    """The lowest seed whose trial had not ended after ``flight_s`` of flight (every seed, if none)."""
+    waiting = [int(r["seed"]) for r in rows
+               if r["outcome"] == "timeout" or (r["landing_time_s"] is not None and r["landing_time_s"] > flight_s + 1.0)]  # fmt: skip
+    return min(waiting or [int(r["seed"]) for r in rows])
 
 
 def _paired(with_rows: list[dict], without_rows: list[dict], key: str) -> dict:
@@ -82,9 +90,10 @@ def main() -> None:
         without = summarise(plain_rows)
         without["paired_tangential_speed_mps"] = _paired(rows, plain_rows, "touchdown_tangential_speed_mps")
     # Wall time of one 30 s flight in this process: the whole trial, and the closed-loop flight
-    # alone (without feeding the 300 s deck history to the predictor first). Seed 44 is still
-    # waiting for a calm deck after 30 s, so it flies all of them (seed 1 lands after 12 s).
-    one = run_trial(TrialConfig(load_scenario("paper-sim"), TRIAL_30S_SEED, max_flight_s=30.0))
+    # alone (without feeding the 300 s deck history to the predictor first). The seed is the first
+    # of the campaign still in the air after 30 s, so the trial flies all of them.
+    timed_seed = _first_seed_airborne_after(rows, TRIAL_30S_S)
+    one = run_trial(TrialConfig(load_scenario("paper-sim"), timed_seed, max_flight_s=TRIAL_30S_S))
     result = {
         "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                     "cores": os.cpu_count()},  # fmt: skip
@@ -93,7 +102,7 @@ def main() -> None:
         "campaign": {"trials_flown": flown, "wall_s": round(campaign_s, 1) if flown else None},
         "summary": summary,
         "summary_without_svr": without,
-        "trial_30s_wall_s": {"seed": TRIAL_30S_SEED, "with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
+        "trial_30s_wall_s": {"seed": timed_seed, "with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
                              "flight_simulated_s": round(float(one.log.t_s[-1] - one.log.t_s[0]), 2)},  # fmt: skip
         "paper": PAPER,
         "trials": rows,
@@ -119,7 +128,7 @@ def main() -> None:
         f"| pad prediction error at 1 s, cm | {s['mean_prediction_error_cm']} | {PAPER['prediction_error_cm']} |",
         f"| control cycle median / worst p99, ms | {s['cycle_ms_median']} / {s['cycle_ms_p99_max']} | {PAPER['latency_ms']} (latency, Orin NX) |",
         f"| planner: first full plan / replan / the replans that searched, ms (median over the trials of each one's median) | {s['plan_full_ms_median']} / {s['replan_ms_median']} / {s['replan_search_ms_median']} | {PAPER['plan_ms']} (HPO-RRT*, Orin NX) |",
-        f"| one trial's wall time, s: whole / closed-loop flight alone (seed {TRIAL_30S_SEED}, {result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
+        f"| one trial's wall time, s: whole / closed-loop flight alone (seed {result['trial_30s_wall_s']['seed']}, {result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",
     ]

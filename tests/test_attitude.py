@@ -13,7 +13,7 @@ import pytest
 from scipy import linalg
 
 from specfuse.control.attitude import AttitudeGains, GeometricController
-from specfuse.control.stack import StackConfig
+from specfuse.control.stack import StackConfig, state_after_commands
 from specfuse.conventions import GRAVITY_MPS2
 from specfuse.errors import InputError
 from specfuse.vehicle.quadrotor import BODY_RATE, POSITION, QUATERNION, VELOCITY, X40, Quadrotor, rotation_matrix
@@ -54,14 +54,17 @@ def yaw_of(q: np.ndarray) -> float:
 
 
 def fly(state: np.ndarray, seconds: float, accel_des=np.zeros(3), yaw_des: float = 0.0, ctl=None):
-    """States (steps + 1, 18) and commands under the controller, 50 Hz."""
+    """States (steps + 1, 18) and commands under the controller, 50 Hz, one command throughout."""
+    return fly_commands(state, np.tile(np.asarray(accel_des, float), (round(seconds / DT), 1)), yaw_des, ctl)
+
+
+def fly_commands(state: np.ndarray, accel: np.ndarray, yaw_des: float = 0.0, ctl=None):
+    """States (n + 1, 18) and commands under the controller for one command per period, ``accel`` (n, 3)."""
     ctl = ctl or GeometricController(PLANT)
     states, cmds = [state], []
-    for k in range(round(seconds / DT)):
-        x = states[-1]
-        cmd = ctl.command(accel_des, yaw_des, x[QUATERNION], x[BODY_RATE])
-        cmds.append(cmd)
-        states.append(PLANT.step(x, cmd.motor_thrusts_n, DT, calm, k * DT))
+    for k, a in enumerate(accel):
+        cmds.append(ctl.command(a, yaw_des, states[-1][QUATERNION], states[-1][BODY_RATE]))
+        states.append(PLANT.step(states[-1], cmds[-1].motor_thrusts_n, DT, calm, k * DT))
     return np.array(states), cmds
 
 
@@ -116,28 +119,52 @@ def _best_delay_s(commanded: np.ndarray, flown: np.ndarray, candidates: np.ndarr
     return float(candidates[int(np.argmin(err))])
 
 
-def test_the_stacks_actuation_delay_is_the_flown_lag_of_the_horizontal_acceleration():
-    # A smooth random acceleration command (white noise low-passed over 0.3 s, 1 m/s^2 RMS per axis)
-    # flown by the controller and the real plant: the horizontal acceleration follows the command
-    # about 0.12 s late (the attitude loop, then the motors), the vertical about 0.04 s (the motors
-    # alone). The MPC plans from the state that far ahead, so the two must agree.
+def _fly_smooth_random_commands(n: int = 1000):
+    """A smooth random acceleration command (white noise low-passed over 0.3 s, 1 m/s^2 RMS per
+    axis) flown by the controller and the real plant from hover: the commands (n, 3) and the
+    states (n + 1, 18) at the start of each period."""
     rng = np.random.default_rng(3)
-    n = 1000
     noise, accel = rng.normal(size=(n, 3)), np.zeros((n, 3))
     for k in range(1, n):
         accel[k] = accel[k - 1] + (DT / 0.3) * (3.0 * noise[k] - accel[k - 1])
     accel /= accel.std(axis=0)
-    ctl, x, velocity = GeometricController(PLANT), PLANT.hover_state([0.0, 0.0, 20.0]), []
-    for k in range(n):
-        cmd = ctl.command(accel[k], 0.0, x[QUATERNION], x[BODY_RATE])
-        x = PLANT.step(x, cmd.motor_thrusts_n, DT, calm, k * DT)
-        velocity.append(x[VELOCITY].copy())
-    flown = np.diff(np.vstack([np.zeros(3), velocity]), axis=0) / DT
+    states, _ = fly_commands(PLANT.hover_state([0.0, 0.0, 20.0]), accel)
+    return accel, states
+
+
+def test_the_stacks_actuation_delay_is_the_flown_lag_of_the_horizontal_acceleration():
+    # The horizontal acceleration follows the command about 0.12 s late (the attitude loop, then
+    # the motors), the vertical about 0.04 s (the motors alone). The MPC plans from the state that
+    # far ahead, so the two must agree.
+    accel, states = _fly_smooth_random_commands()
+    flown = np.diff(states[:, VELOCITY], axis=0) / DT
     candidates = np.arange(0.0, 0.2001, 0.005)
     horizontal = [_best_delay_s(accel[:, ax], flown[:, ax], candidates) for ax in (0, 1)]
     vertical = _best_delay_s(accel[:, 2], flown[:, 2], candidates)
     assert all(0.10 <= d <= 0.14 for d in horizontal) and 0.02 <= vertical <= 0.06
     assert abs(StackConfig().actuation_delay_s - float(np.mean(horizontal))) <= 0.015
+
+
+def test_the_commands_in_flight_predict_the_horizontal_state_one_delay_ahead():
+    # Where the UAV will be when this cycle's command starts to act: the commands sent over the
+    # last delay are the ones acting until then, so they predict it better than the last command
+    # held over the whole delay (what the stack did before: about half the error).
+    accel, states = _fly_smooth_random_commands()
+    k = round(StackConfig().actuation_delay_s / DT)
+    errors = {"in flight": [], "last held": []}
+    for i in range(100, accel.shape[0] - k):
+        p, v, truth = states[i, POSITION], states[i, VELOCITY], states[i + k, POSITION]
+        errors["in flight"].append(state_after_commands(p, v, accel[i - k : i], DT)[:3] - truth)
+        d, a = k * DT, accel[i - 1]
+        errors["last held"].append(p + v * d + 0.5 * a * d * d - truth)
+    rms = {name: np.sqrt(np.mean(np.square(np.array(e)[:, :2]))) for name, e in errors.items()}
+    assert rms["in flight"] < 0.6 * rms["last held"]  # 2.0 against 3.9 mm
+    np.testing.assert_allclose(  # held commands: constant-acceleration kinematics
+        state_after_commands(np.ones(3), np.full(3, 2.0), np.tile([0.5, -1.0, 3.0], (k, 1)), DT),
+        np.concatenate([1.0 + 2.0 * k * DT + 0.5 * np.array([0.5, -1.0, 3.0]) * (k * DT) ** 2,
+                        2.0 + np.array([0.5, -1.0, 3.0]) * k * DT]),  # fmt: skip
+        rtol=1e-12,
+    )
 
 
 def test_tilt_limit_bounds_the_desired_and_the_flown_attitude():

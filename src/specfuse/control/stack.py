@@ -53,6 +53,17 @@ MATCHED_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
 """The phases in which the velocity matcher corrects the reference (the final approach)."""
 
 
+def state_after_commands(position_m: np.ndarray, velocity_mps: np.ndarray, commands_mps2: np.ndarray,
+                         period_s: float) -> np.ndarray:  # fmt: skip
+    """The state ``[p, v]`` (6,) after the accelerations ``commands_mps2`` (k, 3), oldest first,
+    each held for ``period_s``: where the UAV will be when this cycle's command starts to act, if
+    the commands sent over the last actuation delay are the ones acting until then."""
+    k = commands_mps2.shape[0]
+    lever = period_s * ((k - 1 - np.arange(k)) * period_s + 0.5 * period_s)  # each command's weight in p
+    return np.concatenate([position_m + velocity_mps * (k * period_s) + lever @ commands_mps2,
+                           velocity_mps + period_s * commands_mps2.sum(axis=0)])  # fmt: skip
+
+
 @dataclass(frozen=True)
 class StackConfig:
     """Everything the onboard stack is tuned by.
@@ -66,6 +77,8 @@ class StackConfig:
     horizontal acceleration behind the command through the attitude loop and the motors, fitted as a
     pure delay on the real plant (``test_attitude.py``; the vertical axis, the motors alone, lags
     about 0.04 s). With 0.08 s the UAV's acceleration overshot the command in the final approach.
+    The state there is predicted with the commands sent during the last delay (whole control
+    periods), which are the ones that act until then, not with the last command alone.
     """
 
     method: str = "specfuse"
@@ -162,6 +175,9 @@ class OnboardStack:
         self._grid = np.arange(n + 2) * config.mpc.dt_s
         self._score_index = n + 2
         self._accel_prev = np.zeros(3)
+        # The commands sent over the last actuation delay, oldest first: they are what accelerates
+        # the UAV until the next command takes effect (the delay in whole control periods).
+        self._in_flight = np.zeros((max(0, round(config.actuation_delay_s / config.dt_s)), 3))
         self._collective = quad.hover_thrust_n * 4.0
         self._saturated = False
         self._started = False
@@ -212,8 +228,7 @@ class OnboardStack:
         est = self.estimator.estimate
         t2 = clock()
         pad = self._corrected(t_s, pad)
-        d, a = self.config.actuation_delay_s, self._accel_prev
-        state = np.concatenate([est.position_m + est.velocity_mps * d + 0.5 * a * d * d, est.velocity_mps + a * d])
+        state = state_after_commands(est.position_m, est.velocity_mps, self._in_flight, self.config.dt_s)
         was = self.supervisor.phase
         clearance = float(state[2] - pad.position_m[0, 2]) - self.guidance.gear_height_m
         phase = self._supervise(t_s, pad, state[:3], clearance, est.external_accel_mps2, battery_v)
@@ -234,6 +249,8 @@ class OnboardStack:
         )
         t5 = clock()
         self._accel_prev = sol.accel_mps2
+        if self._in_flight.shape[0]:
+            self._in_flight = np.vstack([self._in_flight[1:], sol.accel_mps2])
         self._collective = float(np.sum(cmd.motor_thrusts_n))
         self._saturated = cmd.saturated
         ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t3b), (t3b, t4), (t4, t5))]

@@ -119,10 +119,12 @@ def _best_delay_s(commanded: np.ndarray, flown: np.ndarray, candidates: np.ndarr
     return float(candidates[int(np.argmin(err))])
 
 
-def _fly_smooth_random_commands(n: int = 1000):
+@pytest.fixture(scope="module")
+def smooth_random_flight():
     """A smooth random acceleration command (white noise low-passed over 0.3 s, 1 m/s^2 RMS per
     axis) flown by the controller and the real plant from hover: the commands (n, 3) and the
-    states (n + 1, 18) at the start of each period."""
+    states (n + 1, 18) at the start of each period (flown once for the tests that use it)."""
+    n = 1000
     rng = np.random.default_rng(3)
     noise, accel = rng.normal(size=(n, 3)), np.zeros((n, 3))
     for k in range(1, n):
@@ -132,11 +134,11 @@ def _fly_smooth_random_commands(n: int = 1000):
     return accel, states
 
 
-def test_the_stacks_actuation_delay_is_the_flown_lag_of_the_horizontal_acceleration():
+def test_the_stacks_actuation_delay_is_the_flown_lag_of_the_horizontal_acceleration(smooth_random_flight):
     # The horizontal acceleration follows the command about 0.12 s late (the attitude loop, then
     # the motors), the vertical about 0.04 s (the motors alone). The MPC plans from the state that
     # far ahead, so the two must agree.
-    accel, states = _fly_smooth_random_commands()
+    accel, states = smooth_random_flight
     flown = np.diff(states[:, VELOCITY], axis=0) / DT
     candidates = np.arange(0.0, 0.2001, 0.005)
     horizontal = [_best_delay_s(accel[:, ax], flown[:, ax], candidates) for ax in (0, 1)]
@@ -145,11 +147,11 @@ def test_the_stacks_actuation_delay_is_the_flown_lag_of_the_horizontal_accelerat
     assert abs(StackConfig().actuation_delay_s - float(np.mean(horizontal))) <= 0.015
 
 
-def test_the_commands_in_flight_predict_the_horizontal_state_one_delay_ahead():
+def test_the_commands_in_flight_predict_the_horizontal_state_one_delay_ahead(smooth_random_flight):
     # Where the UAV will be when this cycle's command starts to act: the commands sent over the
     # last delay are the ones acting until then, so they predict it better than the last command
     # held over the whole delay (what the stack did before: about half the error).
-    accel, states = _fly_smooth_random_commands()
+    accel, states = smooth_random_flight
     k = round(StackConfig().actuation_delay_s / DT)
     errors = {"in flight": [], "last held": []}
     for i in range(100, accel.shape[0] - k):

@@ -45,8 +45,8 @@ class Goal:
         at the times and both central-difference neighbours (a planning call needs both together)."""
         times = np.atleast_1d(np.asarray(times_s, float))
         k = times.size
-        all_ = self.at(np.concatenate([times, times + dt_s, times - dt_s]))
-        return all_[:k], (all_[k : 2 * k] - all_[2 * k :]) / (2.0 * dt_s)
+        points = self.at(np.concatenate([times, times + dt_s, times - dt_s]))
+        return points[:k], (points[k : 2 * k] - points[2 * k :]) / (2.0 * dt_s)
 
     def velocity(self, times_s: np.ndarray, dt_s: float = 0.02) -> np.ndarray:
         """Velocity of the centre (K, 3), m/s."""

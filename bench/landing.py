@@ -3,7 +3,7 @@
 Writes ``bench/landing{tag}.json`` and ``bench/LANDING{tag}.md`` (the tables the README quotes).
 Trials run in parallel processes (one per core) and are appended to ``bench/landing{tag}.jsonl``
 (resumable: delete it after changing the code); the per-cycle timings come from inside each
-trial and the 30 s trial wall time from a separate single-process run. Unless
+trial and the 30 s trial wall time from a separate run in this process, pinned to one core. Unless
 ``--no-compare-svr``, the same seeds are flown again without the SVR velocity matching
 (``landing{tag}-nosvr.jsonl``) and the two are compared.
 
@@ -63,6 +63,20 @@ def _patience(rows: list[dict], within_s: float = 60.0) -> dict:
             "landing_time_s": {"median": pick(0.5), "p90": pick(0.9), "max": times[-1] if times else None}}  # fmt: skip
 
 
+def _on_one_core(run):
+    """``(run(), True)`` with this thread pinned to its first allowed core, so the threads the trial
+    starts (the SVR's fitting worker) share that core, as on a one-core computer; ``(run(), False)``
+    where the OS cannot pin."""
+    if not hasattr(os, "sched_setaffinity"):
+        return run(), False
+    allowed = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(allowed)})
+    try:
+        return run(), True
+    finally:
+        os.sched_setaffinity(0, allowed)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1-50")
@@ -89,11 +103,11 @@ def main() -> None:
         plain_rows = run_campaign(plain, seeds, workers=args.workers, out=HERE / f"landing{args.tag}-nosvr.jsonl")
         without = summarise(plain_rows)
         without["paired_tangential_speed_mps"] = _paired(rows, plain_rows, "touchdown_tangential_speed_mps")
-    # Wall time of one 30 s flight in this process: the whole trial, and the closed-loop flight
-    # alone (without feeding the 300 s deck history to the predictor first). The seed is the first
-    # of the campaign still in the air after 30 s, so the trial flies all of them.
+    # Wall time of one 30 s flight in this process, pinned to one core: the whole trial, and the
+    # closed-loop flight alone (without feeding the 300 s deck history to the predictor first). The
+    # seed is the first of the campaign still in the air after 30 s, so the trial flies all of them.
     timed_seed = _first_seed_airborne_after(rows, TRIAL_30S_S)
-    one = run_trial(TrialConfig(load_scenario("paper-sim"), timed_seed, max_flight_s=TRIAL_30S_S))
+    one, pinned = _on_one_core(lambda: run_trial(TrialConfig(load_scenario("paper-sim"), timed_seed, max_flight_s=TRIAL_30S_S)))
     result = {
         "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                     "cores": os.cpu_count()},  # fmt: skip
@@ -103,7 +117,7 @@ def main() -> None:
         "summary": summary,
         "summary_without_svr": without,
         "trial_30s_wall_s": {"seed": timed_seed, "with_300s_warmup": round(one.wall_s, 2), "flight_only": round(one.wall_s - one.warmup_wall_s, 2),
-                             "flight_simulated_s": round(float(one.log.t_s[-1] - one.log.t_s[0]), 2)},  # fmt: skip
+                             "flight_simulated_s": round(float(one.log.t_s[-1] - one.log.t_s[0]), 2), "one_core": pinned},  # fmt: skip
         "paper": PAPER,
         "trials": rows,
     }
@@ -119,7 +133,7 @@ def main() -> None:
         "",
         "| figure | SpecFuse (ours, measured) | paper |",
         "|---|---|---|",
-        f"| success rate | {s['success_rate']:.1%} ({s['trials']} trials) | {PAPER['success_rate']:.1%} (2,000) |",
+        f"| success rate (95 % Wilson interval) | {s['success_rate']:.1%} ({s['trials']} trials; {s['success_rate_ci95'][0]:.1%}-{s['success_rate_ci95'][1]:.1%}) | {PAPER['success_rate']:.1%} (2,000) |",
         f"| success within {p['within_s']:g} s of flight (the same trials cut short there) | {p['success_rate_within']:.1%} | - |",
         f"| landing time of the successes, s: median / 90th percentile / longest | {lt['median']} / {lt['p90']} / {lt['max']} | - |",
         f"| mean landing deviation, cm (landed trials) | {s['mean_deviation_cm']} ({s['landed']} landed) | {PAPER['mean_deviation_cm']} |",
@@ -128,7 +142,7 @@ def main() -> None:
         f"| pad prediction error at 1 s, cm | {s['mean_prediction_error_cm']} | {PAPER['prediction_error_cm']} |",
         f"| control cycle median / worst p99, ms | {s['cycle_ms_median']} / {s['cycle_ms_p99_max']} | {PAPER['latency_ms']} (latency, Orin NX) |",
         f"| planner: first full plan / replan / the replans that searched, ms (median over the trials of each one's median) | {s['plan_full_ms_median']} / {s['replan_ms_median']} / {s['replan_search_ms_median']} | {PAPER['plan_ms']} (HPO-RRT*, Orin NX) |",
-        f"| one trial's wall time, s: whole / closed-loop flight alone (seed {result['trial_30s_wall_s']['seed']}, {result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
+        f"| one trial's wall time on {'one core' if result['trial_30s_wall_s']['one_core'] else 'all cores (could not pin)'}, s: whole / closed-loop flight alone (seed {result['trial_30s_wall_s']['seed']}, {result['trial_30s_wall_s']['flight_simulated_s']} s flown) | {result['trial_30s_wall_s']['with_300s_warmup']} / {result['trial_30s_wall_s']['flight_only']} | - |",
         "",
         f"Outcomes: {', '.join(f'{k} {v}' for k, v in sorted(s['outcomes'].items()))}.",
     ]

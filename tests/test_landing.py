@@ -15,7 +15,7 @@ import pytest
 from specfuse.cli import main
 from specfuse.errors import InputError
 from specfuse.scenario import load_scenario
-from specfuse.sim.campaign import done_seeds, run_campaign, summarise
+from specfuse.sim.campaign import done_seeds, run_campaign, success_interval, summarise
 from specfuse.sim.faults import Faults
 from specfuse.sim.touchdown import evaluate_touchdown
 from specfuse.sim.trial import TrialConfig, run_trial
@@ -132,6 +132,7 @@ def test_campaign_appends_results_and_resumes(tmp_path):
     assert done_seeds(out) == {4, 5}
     summary = summarise(rows)
     assert summary["trials"] == 2 and summary["outcomes"] == {"timeout": 2}
+    assert summary["success_rate"] == 0.0 and summary["success_rate_ci95"] == success_interval(0, 2)
     # Both trials planned their approach: the summary carries the planner's own call times.
     full = [r["module_ms"]["plan_full"]["median"] for r in rows]
     assert summary["plan_full_ms_median"] == pytest.approx(sum(full) / 2, abs=1e-4)
@@ -183,3 +184,14 @@ def test_bench_cli_times_every_module_in_a_fresh_process(capsys):
     parts = ("predict", "estimate", "plan", "svr", "mpc", "control")
     assert max(row[name]["median"] for name in parts) <= row["cycle"]["median"] <= sum(row[name]["p99"] for name in parts)
     assert row["peak_rss_mb"] > 50.0  # the child's own memory, not zero
+
+
+@pytest.mark.parametrize(("successes", "trials"), [(196, 200), (198, 200), (0, 2), (50, 50), (296, 300)])
+def test_success_interval_is_the_wilson_score_interval(successes, trials):
+    """Against the closed form (Wilson 1927), z the two-sided 95 % normal quantile."""
+    z, p = 1.959963984540054, successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    low, high = success_interval(successes, trials)
+    assert low == pytest.approx(max(centre - half, 0.0), abs=1e-4) and high == pytest.approx(min(centre + half, 1.0), abs=1e-4)
+    assert low <= p <= high

@@ -327,7 +327,8 @@ def _campaign_table(rows: list[dict], summary: dict) -> None:
         table.add_row(str(r["seed"]), r["outcome"], *("-" if r[k] is None else _fmt(r[k]) for k in keys))
     Console(width=120).print(table)
     typer.echo(
-        f"success {summary['success_rate']:.1%} ({summary['trials']} trials), mean deviation "
+        f"success {summary['success_rate']:.1%} ({summary['trials']} trials; 95 % interval "
+        f"{summary['success_rate_ci95'][0]:.1%}-{summary['success_rate_ci95'][1]:.1%}), mean deviation "
         f"{_fmt(summary['mean_deviation_cm'])} cm, max attitude error {_fmt(summary['max_attitude_error_deg'])} deg, "
         f"cycle median {_fmt(summary['cycle_ms_median'])} ms"
     )

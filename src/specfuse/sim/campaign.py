@@ -16,6 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from specfuse.errors import InputError
 from specfuse.sim.trial import TrialConfig, run_trial
@@ -88,9 +89,20 @@ def run_campaign(
     return [results[s] for s in seeds if s in results]
 
 
+def success_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a success rate (what ``successes`` of ``trials`` say the true rate may be).
+
+    At 200 trials and 98 % a point is worth two trials, within the sampling error, so a campaign's
+    rate is compared with a target through this interval, not by its last digit.
+    """
+    ci = stats.binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="wilson")
+    return round(float(ci.low), 4), round(float(ci.high), 4)
+
+
 def summarise(rows: list[dict]) -> dict:
-    """Success rate and the landing metrics' means over a campaign's results."""
+    """Success rate (with its 95 % Wilson interval) and the landing metrics' means over a campaign's results."""
     n = len(rows)
+    successes = sum(r["success"] for r in rows)
     landed = [r for r in rows if r["landing_deviation_cm"] is not None]
 
     def mean(key: str, subset: list[dict]) -> float | None:
@@ -115,7 +127,8 @@ def summarise(rows: list[dict]) -> dict:
                      "mean_forecast_mps": round(float(np.mean([p["forecast"] for p in paired])), 4)}  # fmt: skip
     return {
         "trials": n,
-        "success_rate": round(sum(r["success"] for r in rows) / n, 4) if n else None,
+        "success_rate": round(successes / n, 4) if n else None,
+        "success_rate_ci95": success_interval(successes, n) if n else None,
         "landed": len(landed),
         "mean_deviation_cm": mean("landing_deviation_cm", landed),
         "max_attitude_error_deg": max((r["attitude_error_deg"] for r in landed), default=None),

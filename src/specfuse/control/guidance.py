@@ -57,8 +57,10 @@ class GuidanceConfig:
     """Heights (CG above the pad surface, m), speeds (m/s) and calm-window thresholds.
 
     ``contact_lag_s``: how much later than the reference the gear meets the deck, measured as the
-    median over the landed trials of paper-sim seeds 1-50 (with a 0.60 m final height: 0.86 s
-    from it to contact against the reference's 0.80 s).
+    median over the landed trials of paper-sim seeds 1-200 (0.78 s from the final height to contact
+    against the reference's 0.63 s; 10th-90th percentile 0.09-0.23 s later). The 0.06 s it replaced
+    had been measured on an earlier stack (a 0.60 m final height), so the calm window and the
+    contact checks looked at the deck 0.085 s before the contact (``docs/landing.md``).
     """
 
     hold_height_m: float = 1.5
@@ -80,7 +82,7 @@ class GuidanceConfig:
     align_clearance_m: float = 0.12
     align_angle_rad: float = math.radians(6.0)
     align_start_angle_rad: float = math.radians(10.0)
-    contact_lag_s: float = 0.06
+    contact_lag_s: float = 0.145
     hold_tolerance_m: float = 0.3
     final_tolerance_m: float = 0.04
 

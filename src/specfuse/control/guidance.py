@@ -58,7 +58,7 @@ class GuidanceConfig:
 
     ``contact_lag_s``: how much later than the reference the gear meets the deck, measured as the
     median over the landed trials of paper-sim seeds 1-200 (0.78 s from the final height to contact
-    against the reference's 0.63 s; 10th-90th percentile 0.09-0.23 s later). The 0.06 s it replaced
+    against the reference's 0.63 s; 10th-90th percentile 0.10-0.24 s later). The 0.06 s it replaced
     had been measured on an earlier stack (a 0.60 m final height), so the calm window and the
     contact checks looked at the deck 0.085 s before the contact (``docs/landing.md``).
     """

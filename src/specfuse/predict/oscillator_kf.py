@@ -30,6 +30,7 @@ from __future__ import annotations
 from math import factorial
 
 import numpy as np
+import scipy.sparse as sp
 
 _CONVERGED = 1e-10
 """Relative change of the innovation variance in one step below which the gain is frozen.
@@ -137,6 +138,19 @@ def _rows_times(grid: np.ndarray, cols: np.ndarray) -> np.ndarray:
     return np.swapaxes(np.swapaxes(cols, 1, 2) @ np.swapaxes(grid, 1, 2), 1, 2)
 
 
+def _block_transition(f: np.ndarray, f_level: np.ndarray) -> sp.csr_matrix:
+    """The whole bank's transition as one sparse matrix ``(c n, c n)``: the lines' blocks ``f``
+    (c, m, d, d), each channel's level ``f_level`` (c,) last. One sparse product is about twice
+    as fast as the stack of 6 x 6 products (one per line) it replaces."""
+    c, m, d, _ = f.shape
+    n = m * d + 1
+    ch, line, i, j = np.nonzero(f)
+    rows = np.concatenate([ch * n + line * d + i, np.arange(c) * n + n - 1])
+    cols = np.concatenate([ch * n + line * d + j, np.arange(c) * n + n - 1])
+    values = np.concatenate([f[ch, line, i, j], f_level])
+    return sp.csr_matrix((values, (rows, cols)), shape=(c * n, c * n))
+
+
 def _inv(a: np.ndarray) -> np.ndarray:
     """Inverse of a stack of 1 x 1 or 2 x 2 matrices ``(..., p, p)``."""
     if a.shape[-1] == 1:
@@ -197,6 +211,7 @@ class OscillatorBankKF:
         self._f = oscillator_transition(self.omega, self.zeta_omega, dt_s, self.order)
         self._level_tau = np.asarray(level_tau_s, float)
         self._f_level = np.exp(-dt_s / self._level_tau)
+        self._f_sparse = _block_transition(self._f, self._f_level)
         level_var = np.asarray(level_var, float)
         r = np.asarray(r, float)
         self._has_derivative = np.isfinite(r[:, 1])
@@ -234,6 +249,9 @@ class OscillatorBankKF:
         re = self._h @ pht + self._r
         self._prior = (pht, re, _inv(re), self.transition(pht), -_inv(re), np.zeros((c, self.horizon_steps)))
         self._pht, self._re, self._re_inv, self._l, self._mm, self._dvar = (a.copy() for a in self._prior)
+        # The grid's value rows times L and times P H' (c, k, p), kept by the recursion once the grid is built.
+        self._gl: np.ndarray | None = None
+        self._w: np.ndarray | None = None
         self._var: np.ndarray | None = None
         self.converged = np.zeros(c, dtype=bool)
         self._measured = np.zeros(c, dtype=bool)  # a full update happened: the next one advances
@@ -241,10 +259,7 @@ class OscillatorBankKF:
     # -- model algebra --------------------------------------------------------------------
     def transition(self, v: np.ndarray) -> np.ndarray:
         """The one-step transition applied to the columns of ``v`` ``(c, n, k)``."""
-        out = np.empty_like(v)
-        out[:, :-1] = (self._f @ v[:, :-1].reshape(self.c, self.m, self.d, -1)).reshape(out[:, :-1].shape)
-        out[:, -1] = self._f_level[:, None] * v[:, -1]
-        return out
+        return (self._f_sparse @ v.reshape(self.c * self.n, -1)).reshape(v.shape)
 
     @property
     def grid_ready(self) -> bool:
@@ -272,7 +287,12 @@ class OscillatorBankKF:
         self._grid = np.concatenate([self._grid, np.stack(rows[1:], axis=1)], axis=1)
         if self.grid_ready:
             self._grid_mean = self._grid.reshape(self.c, -1, self.n).astype(np.float32)
+        if self.grid_ready and self._gl is None:
             self._grid_value = np.ascontiguousarray(self._grid[:, : self.horizon_steps, 0])
+            self._grid_last = self._grid_value[:, -1:].copy()  # (c, 1, n)
+            pht0, l0 = self._prior[0], self._prior[3]
+            self._prior += (_rows_times(self._grid_value, l0), _rows_times(self._grid_value, pht0))
+            self._gl, self._w = _rows_times(self._grid_value, self._l), _rows_times(self._grid_value, self._pht)
 
     # -- filtering ------------------------------------------------------------------------
     def value(self) -> np.ndarray:
@@ -309,12 +329,12 @@ class OscillatorBankKF:
         self.restart(stale)
         self._advance(full & self._measured & ~self.converged)
         self._measured |= full
-        innov = np.where(ok, np.nan_to_num(z) - (self._h @ self.x[:, :, None])[:, :, 0], 0.0)
+        innov = np.where(ok, z - (self._h @ self.x[:, :, None])[:, :, 0], 0.0)
         s_value = self._re[:, 0, 0] if s_late is None else np.where(late, s_late, self._re[:, 0, 0])
         self.last_nis = np.where(ok[:, 0], innov[:, 0] ** 2 / s_value, np.nan)
         diag = np.diagonal(self._re, axis1=1, axis2=2)[:, None, :]
-        gain = np.where(full[:, None, None], self._pht @ self._re_inv, self._pht / diag)
-        self.x += (gain @ innov[:, :, None])[:, :, 0]
+        weights = np.where(full[:, None], (self._re_inv @ innov[:, :, None])[:, :, 0], innov / diag[:, 0])
+        self.x += (self._pht @ weights[:, :, None])[:, :, 0]
         self.steps_since_update[ok.any(axis=1)] = 0
 
     def restart(self, ch: np.ndarray) -> None:
@@ -322,11 +342,15 @@ class OscillatorBankKF:
         (the mean is kept): the filter re-acquires with large gains, conservatively."""
         if not ch.any():
             return
-        for now, prior in zip((self._pht, self._re, self._re_inv, self._l, self._mm, self._dvar), self._prior):
+        for now, prior in zip(self._recursion(), self._prior):
             now[ch] = prior[ch]
         self.converged[ch] = False
         self._measured[ch] = False
         self._var = None
+
+    def _recursion(self) -> tuple[np.ndarray, ...]:
+        """The Chandrasekhar state, in the order of ``_prior``."""
+        return self._pht, self._re, self._re_inv, self._l, self._mm, self._dvar, self._gl, self._w
 
     def _advance(self, ch: np.ndarray) -> None:
         """One Chandrasekhar step ``k -> k + 1`` for the channels ``ch``.
@@ -335,6 +359,9 @@ class OscillatorBankKF:
         describes the last posterior. With ``U = H L_k``:
         ``P_{k+1} H' = P_k H' + L M U'``, ``R_e' = R_e + U M U'``,
         ``L_{k+1} = F (L_k - P_{k+1} H' R_e'^-1 U)``, ``M_{k+1} = M + M U' R_e^-1 U M``.
+        The grid's products follow without touching the grid (``g_j F = g_{j+1}``):
+        ``W = G P H'`` gains ``(G L) M U'``, and ``(G L_{k+1})_j = (G L_k)_{j+1} - W_{j+1} R_e'^-1 U``,
+        the last row computed afresh; so a step costs ``O(n)``, not ``O(n k)``.
         """
         if not ch.any():
             return
@@ -344,19 +371,26 @@ class OscillatorBankKF:
         pht = self._pht + self._l @ mut
         re = self._re + step
         re_inv = _inv(re)
-        gl = _rows_times(self._grid_value, self._l)
+        gain_u = re_inv @ u
+        l_next = self.transition(self._l - pht @ gain_u)
+        w = self._w + self._gl @ mut
+        gl = np.empty_like(self._gl)
+        gl[:, :-1] = self._gl[:, 1:] - w[:, 1:] @ gain_u
+        gl[:, -1] = (self._grid_last @ l_next)[:, 0]
         new = (
             pht,
             re,
             re_inv,
-            self.transition(self._l - pht @ (re_inv @ u)),
+            l_next,
             self._mm + mut @ self._re_inv @ (u @ self._mm),
-            self._dvar + np.einsum("chp,cpq,chq->ch", gl, self._mm, gl),
+            self._dvar + ((self._gl @ self._mm) * self._gl).sum(axis=2),
+            gl,
+            w,
         )
-        old = (self._pht, self._re, self._re_inv, self._l, self._mm, self._dvar)
+        old = self._recursion()
         if not ch.all():
             new = tuple(np.where(ch.reshape((-1,) + (1,) * (a.ndim - 1)), a, b) for a, b in zip(new, old))
-        self._pht, self._re, self._re_inv, self._l, self._mm, self._dvar = new
+        self._pht, self._re, self._re_inv, self._l, self._mm, self._dvar, self._gl, self._w = new
         size = np.abs(np.diagonal(step, axis1=1, axis2=2)) / np.diagonal(re, axis1=1, axis2=2)
         self.converged |= ch & np.all(size < _CONVERGED, axis=1)
         self._var = None
@@ -365,8 +399,7 @@ class OscillatorBankKF:
         """Forecast variance ``(c, k)`` at filter steps after the last update:
         ``var_model + g (P_post - P_inf) g'`` with ``P_post - P_inf = sum L M L' - P H' R_e^-1 H P``."""
         if self._var is None:
-            w = _rows_times(self._grid_value, self._pht)
-            quad = np.einsum("chp,cpq,chq->ch", w, self._re_inv, w)
+            quad = np.einsum("chp,cpq,chq->ch", self._w, self._re_inv, self._w)
             self._var = np.maximum(self.var_model[:, None] + self._dvar - quad, 0.0)
         return self._var
 

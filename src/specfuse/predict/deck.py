@@ -30,7 +30,7 @@ that passed the spike gate. It is 0 until the predictor is ready.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -101,39 +101,52 @@ class StreamStats:
         return dict(self.__dict__)
 
 
-@dataclass
 class _Trend:
-    """Exponentially weighted least-squares line per channel: ``level + slope (t - t0)``."""
+    """Exponentially weighted least-squares line per channel: ``level + slope (t - t0)``.
 
-    tau_s: float
-    sloped: np.ndarray  # (6,) bool: fit a line (True) or only a level (False)
-    s: np.ndarray = field(default_factory=lambda: np.zeros((5, 6)))  # w, wt, wtt, wy, wty
-    t0: float | None = None
-    _coef: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)  # cache of the solve
+    Its sums are plain floats, one list per sum over the six channels: it runs every tick on six
+    numbers, where numpy's per-call cost was most of the time (the same operations in the same
+    order, so the same results).
+    """
+
+    def __init__(self, tau_s: float, sloped: np.ndarray) -> None:
+        self.tau_s = tau_s
+        self.sloped = [bool(v) for v in sloped]  # fit a line (True) or only a level (False)
+        self.s = [[0.0] * 6 for _ in range(5)]  # w, wt, wtt, wy, wty
+        self.t0: float | None = None
+        self._decay: tuple[float, float] = (math.nan, math.nan)  # (dt, exp(-dt / tau)) last used
+        self._coef: tuple[np.ndarray, np.ndarray] | None = None  # cache of the solve
 
     def add(self, t: float, y: np.ndarray, dt: float) -> None:
         if self.t0 is None:
             self.t0 = t
-        s = self.s
-        s *= math.exp(-dt / self.tau_s)
-        ok = np.isfinite(y)
+        if self._decay[0] != dt:
+            self._decay = (dt, math.exp(-dt / self.tau_s))
+        decay = self._decay[1]
         x = t - self.t0
-        yy = np.where(ok, y, 0.0)
-        s[0] += ok
-        s[1] += ok * x
-        s[2] += ok * (x * x)
-        s[3] += yy
-        s[4] += x * yy
+        xx = x * x
+        w, wt, wtt, wy, wty = self.s
+        for i, v in enumerate(y.tolist()):
+            ok = math.isfinite(v)
+            yy = v if ok else 0.0
+            w[i] = w[i] * decay + (1.0 if ok else 0.0)
+            wt[i] = wt[i] * decay + (x if ok else 0.0)
+            wtt[i] = wtt[i] * decay + (xx if ok else 0.0)
+            wy[i] = wy[i] * decay + yy
+            wty[i] = wty[i] * decay + x * yy
         self._coef = None
 
     def _coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """``(level, slope)`` (6,) each, solved once per sample (a cycle evaluates the trend often)."""
         if self._coef is None:
-            w, wt, wtt, wy, wty = self.s
-            det = w * wtt - wt**2
-            well_posed = det > 1e-9 * np.maximum(w * wtt, 1e-300)
-            slope = np.where(well_posed & self.sloped, (w * wty - wt * wy) / np.where(well_posed, det, 1.0), 0.0)
-            self._coef = ((wy - slope * wt) / np.maximum(w, 1e-300), slope)
+            level, slope = [], []
+            for w, wt, wtt, wy, wty, sloped in zip(*self.s, self.sloped):
+                det = w * wtt - wt * wt
+                well_posed = det > 1e-9 * max(w * wtt, 1e-300)
+                b = (w * wty - wt * wy) / det if well_posed and sloped else 0.0
+                slope.append(b)
+                level.append((wy - b * wt) / max(w, 1e-300))
+            self._coef = (np.array(level), np.array(slope))
         return self._coef
 
     def __call__(self, t: np.ndarray) -> np.ndarray:

@@ -44,8 +44,6 @@ _tap_times = np.arange(-_GATE_TAPS + 1, 1.0)
 _GATE_WEIGHTS = np.array([1.0, 1.0, 1.0]) @ np.linalg.pinv(np.vander(_tap_times, 3, increasing=True))
 """One-step extrapolation of a quadratic least-squares fit to the last ``_GATE_TAPS`` samples."""
 _MAX_REJECTS = 10
-_NAN3 = np.full(3, np.nan)
-_NAN3.flags.writeable = False
 _NAN_XYZ = (math.nan, math.nan, math.nan)
 _GRAVITY_XYZ = (0.0, 0.0, GRAVITY_MPS2)
 _TRENDED = np.array([True, True, False, False, False, True])
@@ -115,9 +113,10 @@ class _Trend:
         self.s = [[0.0] * 6 for _ in range(5)]  # w, wt, wtt, wy, wty
         self.t0: float | None = None
         self._decay: tuple[float, float] = (math.nan, math.nan)  # (dt, exp(-dt / tau)) last used
-        self._coef: tuple[np.ndarray, np.ndarray] | None = None  # cache of the solve
+        self._coef: tuple[np.ndarray, np.ndarray] | None = None  # cache of the solve, and as floats
+        self._coef_values: tuple[list[float], list[float]] = ([], [])
 
-    def add(self, t: float, y: np.ndarray, dt: float) -> None:
+    def add(self, t: float, y: list[float], dt: float) -> None:
         if self.t0 is None:
             self.t0 = t
         if self._decay[0] != dt:
@@ -126,7 +125,7 @@ class _Trend:
         x = t - self.t0
         xx = x * x
         w, wt, wtt, wy, wty = self.s
-        for i, v in enumerate(y.tolist()):
+        for i, v in enumerate(y):
             ok = math.isfinite(v)
             yy = v if ok else 0.0
             w[i] = w[i] * decay + (1.0 if ok else 0.0)
@@ -146,6 +145,7 @@ class _Trend:
                 b = (w * wty - wt * wy) / det if well_posed and sloped else 0.0
                 slope.append(b)
                 level.append((wy - b * wt) / max(w, 1e-300))
+            self._coef_values = (level, slope)
             self._coef = (np.array(level), np.array(slope))
         return self._coef
 
@@ -155,10 +155,11 @@ class _Trend:
         x = np.atleast_1d(t)[:, None] - (self.t0 or 0.0)
         return level + slope * x
 
-    def at(self, t: float) -> np.ndarray:
-        """The trend (6,) at one time ``t``: ``self(np.array([t]))[0]`` without the array handling."""
-        level, slope = self._coefficients()
-        return level + slope * (t - (self.t0 or 0.0))
+    def values_at(self, t: float) -> list[float]:
+        """The trend at one time ``t``, six floats: ``self(np.array([t]))[0]`` without the arrays."""
+        self._coefficients()
+        x = t - (self.t0 or 0.0)
+        return [a + b * x for a, b in zip(*self._coef_values)]
 
 
 @dataclass(frozen=True)
@@ -225,8 +226,8 @@ class DeckPredictor:
         self._filled = [0] * 12  # consecutive valid ticks in the window
         self._rejects = [0] * 12
         self._resid_scale = [math.nan] * 12
-        self._inertial_mean = np.full(6, np.nan)  # running means of the rates and accelerations (their biases)
-        self._inertial_count = np.zeros(6)
+        self._inertial_mean = [math.nan] * 6  # running means of the rates and accelerations (their biases)
+        self._inertial_count = [0] * 6
         self._last_gyro: tuple[float, list[float]] | None = None
         self._last_raw = [math.nan] * 12
         self._repeats = [0] * 12  # ticks each channel has repeated its value exactly
@@ -269,29 +270,31 @@ class DeckPredictor:
                 self._tick += 1
                 self.method.update(nan6, nan6)
         self._tick = tick
-        nan3 = _NAN3
-        values = np.concatenate([np.asarray(dof, float), nan3 if rate is None else np.asarray(rate, float)[-3:],
-                                 nan3 if accel is None else np.asarray(accel, float)])  # fmt: skip
-        values[3:6] = self._unwrap_heading(values[3:6])
+        # Plain floats from here to the predictor: twelve numbers a tick, where numpy's per-call cost would dominate.
+        values = np.asarray(dof, float).tolist()
+        values += _NAN_XYZ if rate is None else np.asarray(rate, float)[-3:].tolist()
+        values += _NAN_XYZ if accel is None else np.asarray(accel, float).tolist()
+        values[5] = self._unwrap_heading(values[5])
         clean = self._gate(values)
         t_tick = self._t0 + tick * self.dt_s
-        if np.isfinite(clean[:6]).any():
+        if any(map(math.isfinite, clean[:6])):
             self._last_good_t = t_tick
             self.stats.accepted += 1
         self._trend.add(t_tick, clean[:6], self.dt_s)
-        trend = self._trend.at(t_tick)
-        y = _to_track(clean[:6] - trend, trend[5])
+        trend = self._trend.values_at(t_tick)
+        y = _to_track([a - b for a, b in zip(clean[:6], trend)], trend[5])
         # The biases: a running mean, the plain mean of all samples until it spans trend_tau_s.
-        inertial = clean[6:]
-        ok = np.isfinite(inertial)
-        self._inertial_count += ok
-        weight = np.maximum(self.dt_s / self.trend_tau_s, 1.0 / np.maximum(self._inertial_count, 1))
-        start = np.where(ok & (self._inertial_count == 1), inertial, self._inertial_mean)
-        self._inertial_mean = np.where(ok, start + weight * (inertial - start), self._inertial_mean)
-        unbiased = inertial - self._inertial_mean
-        rates = np.concatenate([nan3, unbiased[:3]])
-        accels = np.concatenate([_to_track(unbiased[3:], trend[5]), nan3])
-        self.method.update(y, rates, accels)
+        floor = self.dt_s / self.trend_tau_s
+        count, mean, unbiased = self._inertial_count, self._inertial_mean, []
+        for i, v in enumerate(clean[6:]):
+            if math.isfinite(v):
+                count[i] += 1
+                start = v if count[i] == 1 else mean[i]
+                mean[i] = start + max(floor, 1.0 / count[i]) * (v - start)
+            unbiased.append(v - mean[i])
+        rates = list(_NAN_XYZ) + unbiased[:3]
+        accels = _to_track(unbiased[3:], trend[5]) + list(_NAN_XYZ)
+        self.method.update(np.array(y), np.array(rates), np.array(accels))
         seen = [x for x in self.method.innovation()[_LANDING_CHANNELS].tolist() if x == x]  # NaN: not measured
         if seen:
             total = 0.0
@@ -327,16 +330,16 @@ class DeckPredictor:
         ]
         return np.array(cg + att), np.array(euler_rate), np.array(accel)
 
-    def _unwrap_heading(self, att: np.ndarray) -> np.ndarray:
-        if not np.isfinite(att[2]):
-            return att
+    def _unwrap_heading(self, heading: float) -> float:
+        """The heading (rad) made continuous with the last finite one (NaN stays NaN)."""
+        if not math.isfinite(heading):
+            return heading
         if self._heading is not None:
-            att = att.copy()
-            att[2] = self._heading + (att[2] - self._heading + math.pi) % (2.0 * math.pi) - math.pi
-        self._heading = att[2]
-        return att
+            heading = self._heading + (heading - self._heading + math.pi) % (2.0 * math.pi) - math.pi
+        self._heading = heading
+        return heading
 
-    def _gate(self, v: np.ndarray) -> np.ndarray:
+    def _gate(self, values: list[float]) -> list[float]:
         """Reject spikes: residual against a quadratic fitted to the last samples of each channel.
 
         A rejected sample is replaced in the window by its prediction; after
@@ -345,7 +348,6 @@ class DeckPredictor:
         is the running mean absolute residual of every judged sample, clipped at the threshold
         (winsorised): spikes cannot inflate it, and rejections cannot shrink it.
         """
-        values = v.tolist()
         repeats = [n + 1 if a == b else 0 for a, b, n in zip(values, self._last_raw, self._repeats)]
         self._repeats, self._last_raw = repeats, values
         if max(repeats) >= self._frozen_ticks:
@@ -378,7 +380,7 @@ class DeckPredictor:
         buf[-1] = row
         self.stats.spikes += int(any_spike)
         self._spike_rate += 0.01 * (float(dof_spike) - self._spike_rate)
-        return np.array(out)
+        return out
 
     # -- output ---------------------------------------------------------------------------
     @property
@@ -411,7 +413,7 @@ class DeckPredictor:
         times = np.atleast_1d(np.asarray(times_s, float))
         f = self.method.forecast(np.maximum(times - self.t_last, 0.0))
         trend = self._trend(times)
-        psi = self._trend.at(self.t_last)[5]
+        psi = self._trend.values_at(self.t_last)[5]
         c, s = np.cos(psi), np.sin(psi)
         r_track = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         cg = trend[:, :3] + f.mean[:, :3] @ r_track.T
@@ -440,12 +442,10 @@ class DeckPredictor:
         return MeanPadTrack(level, slope, self._trend.t0 or 0.0, np.asarray(self.geometry.pad_offset_m, float))
 
 
-def _to_track(resid: np.ndarray, psi: float) -> np.ndarray:
-    """World-frame position residual -> track frame (surge, sway), for mean heading ``psi``."""
+def _to_track(resid: list[float], psi: float) -> list[float]:
+    """World-frame residual (x, y first) -> track frame (surge, sway), for mean heading ``psi``."""
     c, s = math.cos(psi), math.sin(psi)
-    out = resid.copy()
-    out[0], out[1] = c * resid[0] + s * resid[1], -s * resid[0] + c * resid[1]
-    return out
+    return [c * resid[0] + s * resid[1], -s * resid[0] + c * resid[1]] + resid[2:]
 
 
 def _cross(a: list[float], b: list[float]) -> list[float]:

@@ -21,8 +21,11 @@ the measurement (the Chandrasekhar recursions; Kailath, Sayed and Hassibi, *Line
 Estimation*, 2000, ch. 11), so with the block-diagonal transition a step costs ``O(n)``
 instead of ``O(n^3)``, and the gains are exactly the time-varying Kalman gains. Once the
 increments vanish the gain is the steady-state one and is frozen. The forecast variance on
-a grid of horizons is accumulated from the same increments. At ~900 states (six channels of
-~150 three-stage lines) a step costs ~0.15 ms converged and ~0.4 ms while converging.
+a grid of horizons is accumulated from the same increments, and the grid's products with them
+follow by a recursion of their own, so a step never touches the whole grid. The transition is
+one sparse matrix over the whole bank. At 6 x 811 states (six channels of 135 three-stage
+lines) a filter step (predict and update) costs ~0.1 ms converged and 0.3-0.4 ms while
+converging on one core; the banks of a trial do not converge within their minute of life.
 """
 
 from __future__ import annotations

@@ -203,6 +203,32 @@ def test_filter_and_forecasts_match_brute_force_propagation() -> None:
     np.testing.assert_allclose(bank.forecast_mean(h_frac), exact, atol=2e-3 * np.abs(exact).max())
 
 
+def test_grid_products_kept_by_recursion_match_the_grid_through_gaps_partial_updates_and_restarts() -> None:
+    """The bank keeps the forecast grid's products with its gain factors (``G L`` and ``G P H'``) by a
+    recursion that shifts them one row per step; after 60 steps with gaps, partial measurements and a
+    restart they must still equal the products taken from the grid itself, and so must the variance."""
+    rng = np.random.default_rng(8)
+    bank, _ = small_bank(rng)
+    for k in range(60):
+        bank.predict()
+        if k in (20, 21, 22):  # a gap: no measurement at all
+            continue
+        y, rate = rng.standard_normal(3), rng.standard_normal(3)
+        if k % 7 == 3:
+            rate[1] = np.nan  # channel 1 without its rate: a partial update
+        if k == 40:
+            bank.restart(np.array([False, False, True]))
+        bank.update(y, rate)
+    grid = bank._grid[:, : bank.horizon_steps, 0]
+    direct_gl, direct_w = grid @ bank._l, grid @ bank._pht
+    np.testing.assert_allclose(bank._gl, direct_gl, rtol=1e-9, atol=1e-12 * np.abs(direct_gl).max())
+    np.testing.assert_allclose(bank._w, direct_w, rtol=1e-9, atol=1e-12 * np.abs(direct_w).max())
+    quad = np.einsum("chp,cpq,chq->ch", direct_w, bank._re_inv, direct_w)
+    expected = np.maximum(bank.var_model[:, None] + bank._dvar - quad, 0.0)
+    steps = np.arange(bank.horizon_steps)
+    np.testing.assert_allclose(bank.forecast_var(steps * bank.dt_s), expected.T, rtol=1e-9)
+
+
 def test_amplitudes_phases_give_the_papers_forecast_for_light_damping() -> None:
     omega = np.array([[1.1, 2.3, 3.9]])
     amp, phase = np.array([0.8, 0.3, 0.05]), np.array([2.5, -0.4, -2.0])

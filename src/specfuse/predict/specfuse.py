@@ -41,6 +41,7 @@ predictor is ready once the first has (about 35 s after the first tick).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -158,16 +159,15 @@ class SpecFusePredictor:
         accel_var = np.asarray(cfg.accel_noise_std or (np.inf,) * n_channels, float) ** 2
         self._derivative = np.where(np.isfinite(accel_var), 2, 1)  # what each channel's second measurement is
         self._r_derivative = np.where(self._derivative == 2, accel_var, rate_var)
-        self._derivative_used = np.isfinite(self._r_derivative)
-        self._accel_channel = self._derivative == 2
-        self._nan = np.full(n_channels, np.nan)
-        self._nan.flags.writeable = False
+        self._derivative_used = np.isfinite(self._r_derivative).tolist()
+        self._accel_channel = (self._derivative == 2).tolist()
+        self._nan = [math.nan] * n_channels
         self._n_hist = int(round(cfg.history_s / self.step_s))
         self._hist = np.zeros((2, self.c, self._n_hist))  # value (prior if missing), derivative; at step mod n
         self._valid = np.zeros((2, self.c, self._n_hist), dtype=bool)
         self._steps = 0  # bins closed so far
-        self._acc = np.zeros((2, self.c))
-        self._cnt = np.zeros((2, self.c))
+        self._acc = [[0.0] * self.c, [0.0] * self.c]  # this bin's sums of values and derivatives
+        self._cnt = [[0] * self.c, [0] * self.c]
         self._tick_in_step = 0
         self._bank: OscillatorBankKF | None = None
         self._unmodelled = np.zeros(self.c)  # variance the bank leaves out
@@ -188,15 +188,18 @@ class SpecFusePredictor:
         for name, v in (("y", y), ("rate", rate), ("accel", accel)):
             if v is not None and np.shape(v) != (self.c,):
                 raise ValueError(f"{name} must have shape ({self.c},)")
-        ok = np.isfinite(y)
-        self._acc[0] += np.where(ok, y, 0.0)  # adding 0.0 leaves a sum as it was
-        self._cnt[0] += ok
-        rate = self._nan if rate is None else np.asarray(rate, float)
-        accel = self._nan if accel is None else np.asarray(accel, float)
-        derivative = np.where(self._accel_channel, accel, rate)
-        okd = np.isfinite(derivative) & self._derivative_used
-        self._acc[1] += np.where(okd, derivative, 0.0)
-        self._cnt[1] += okd
+        # The bin's sums in plain floats (a few numbers a tick); a missing entry adds 0.0, as a masked sum would.
+        rate = self._nan if rate is None else np.asarray(rate, float).tolist()
+        accel = self._nan if accel is None else np.asarray(accel, float).tolist()
+        (acc, acc_d), (cnt, cnt_d) = self._acc, self._cnt
+        for i, v in enumerate(y.tolist()):
+            ok = math.isfinite(v)
+            acc[i] += v if ok else 0.0
+            cnt[i] += ok
+            d = accel[i] if self._accel_channel[i] else rate[i]
+            ok = self._derivative_used[i] and math.isfinite(d)
+            acc_d[i] += d if ok else 0.0
+            cnt_d[i] += ok
         self._tick_in_step += 1
         closing = self._tick_in_step == self.ticks_per_step
         if closing:
@@ -229,10 +232,11 @@ class SpecFusePredictor:
         return max(cfg.max_lag_s + cfg.template_s, cfg.min_window_s)
 
     def _close_step(self) -> None:
+        acc, cnt = np.array(self._acc), np.array(self._cnt, float)
         with np.errstate(invalid="ignore", divide="ignore"):
-            mean = np.where(self._cnt > 0, self._acc / self._cnt, np.nan)
-        self._acc[:] = 0.0
-        self._cnt[:] = 0.0
+            mean = np.where(cnt > 0, acc / cnt, np.nan)
+        self._acc = [[0.0] * self.c, [0.0] * self.c]
+        self._cnt = [[0] * self.c, [0] * self.c]
         self._tick_in_step = 0
         value, derivative = mean
         if self._bank is not None:

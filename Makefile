@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test bench bench-landing bench-landing-200 bench-planner clean
+.PHONY: demo test bench bench-landing bench-landing-200 bench-planner bench-compare clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,11 @@ bench-landing-200: $(STAMP)
 ## bench-planner: every planner call of seeds 1-10 replayed alone on one core (by hand; writes bench/planner.json)
 bench-planner: $(STAMP)
 	$(BIN)/python bench/planner.py --seeds 1-10
+
+## bench-compare: the 30 s trial of this tree and of AGAINST (a git revision, default HEAD), taking turns on one core (by hand)
+AGAINST ?= HEAD
+bench-compare: $(STAMP)
+	$(BIN)/python bench/side_by_side.py --against $(AGAINST)
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info out

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -44,35 +45,56 @@ def _time_once(src: Path, seed: int, flight_s: float) -> dict[str, float]:
                          capture_output=True, text=True, check=False)  # fmt: skip
     if out.returncode != 0:
         _fail(f"the trial failed under {src}: {(out.stderr.strip().splitlines() or ['no output'])[-1]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    try:
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        _fail(f"the trial under {src} printed no timing line")
+
+
+def _git(*args: str) -> subprocess.CompletedProcess:
+    """``git args`` in this repository, its output captured; a missing git is bad input."""
+    try:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False)
+    except FileNotFoundError:
+        _fail("git is not installed: the comparison checks the other revision out with git worktree")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse's own adds the usage)
+        _fail(message)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = _Parser(description=__doc__.splitlines()[0])
     parser.add_argument("--against", required=True, help="git revision to compare with (e.g. a commit or tag)")
     parser.add_argument("--runs", type=int, default=4, help="runs of each version (default 4)")
     parser.add_argument("--seed", type=int, default=4, help="paper-sim seed (default 4: still airborne after 30 s)")
     parser.add_argument("--flight-s", type=float, default=30.0, help="seconds of flight (default 30)")
     args = parser.parse_args()
-    if args.runs < 1 or args.flight_s <= 0.0:
+    if args.runs < 1 or not (math.isfinite(args.flight_s) and args.flight_s > 0.0):
         _fail("--runs must be >= 1 and --flight-s > 0")
-    rev = subprocess.run(["git", "rev-parse", "--verify", "--quiet", f"{args.against}^{{commit}}"], cwd=ROOT,
-                         capture_output=True, text=True, check=False)  # fmt: skip
+    rev = _git("rev-parse", "--verify", "--quiet", f"{args.against}^{{commit}}")
     if rev.returncode != 0:
         _fail(f"--against {args.against!r} is not a commit of this repository")
-    with tempfile.TemporaryDirectory(prefix="specfuse-side-by-side-") as tmp:
-        other = Path(tmp) / "other"
-        subprocess.run(["git", "worktree", "add", "--detach", "--quiet", str(other), rev.stdout.strip()], cwd=ROOT, check=True)
-        try:
-            trees = {"this tree": ROOT / "src", args.against: other / "src"}
-            runs: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
-            for i in range(args.runs):
-                for name, src in trees.items():
-                    runs[name].append(_time_once(src, args.seed, args.flight_s))
-                    r = runs[name][-1]
-                    print(f"run {i + 1} {name:>12}: history {r['history']:6.2f}  flight {r['flight']:6.2f}  whole {r['whole']:6.2f} s")
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(other)], cwd=ROOT, check=False)
+    try:
+        with tempfile.TemporaryDirectory(prefix="specfuse-side-by-side-") as tmp:
+            other = Path(tmp) / "other"
+            added = _git("worktree", "add", "--detach", "--quiet", str(other), rev.stdout.strip())
+            if added.returncode != 0:
+                _fail(f"git worktree add failed: {(added.stderr.strip().splitlines() or ['no output'])[-1]}")
+            try:
+                trees = {"this tree": ROOT / "src", args.against: other / "src"}
+                runs: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
+                for i in range(args.runs):
+                    for name, src in trees.items():
+                        runs[name].append(_time_once(src, args.seed, args.flight_s))
+                        r = runs[name][-1]
+                        print(f"run {i + 1} {name:>12}: history {r['history']:6.2f}  flight {r['flight']:6.2f}  "
+                              f"whole {r['whole']:6.2f} s")  # fmt: skip
+            finally:
+                _git("worktree", "remove", "--force", str(other))
+    finally:
+        _git("worktree", "prune")  # should the removal have failed: the directory is gone by now
     print(f"medians over {args.runs} runs (seed {args.seed}, {args.flight_s:g} s of flight, one core):")
     for name, rows in runs.items():
         med = {k: statistics.median(r[k] for r in rows) for k in ("history", "flight", "whole")}

@@ -20,7 +20,6 @@ def test_both_versions_fly_in_turn_and_the_worktree_is_removed():
     revision does not outlive the run (a leftover would block the next ``git worktree add``)."""
     if subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True).returncode != 0:
         pytest.skip("not a git checkout: the comparison needs a revision to check out")
-    before = subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout
     result = _bench("--against", "HEAD", "--runs", "1", "--flight-s", "0.1")
     assert result.returncode == 0, result.stderr
     runs = re.findall(r"run 1 +(this tree|HEAD): history +([\d.]+) +flight +([\d.]+) +whole +([\d.]+) s", result.stdout)
@@ -28,11 +27,13 @@ def test_both_versions_fly_in_turn_and_the_worktree_is_removed():
     for _, history, flight, whole in runs:
         assert 0.0 < float(history) <= float(whole) and abs(float(history) + float(flight) - float(whole)) < 0.02
     assert "medians over 1 runs" in result.stdout
-    assert subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout == before
+    assert "specfuse-side-by-side-" not in subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout
 
 
 @pytest.mark.parametrize(("args", "word"), [(("--against", "no-such-revision"), "--against"),
-                                            (("--against", "HEAD", "--runs", "0"), "--runs")])  # fmt: skip
+                                            (("--against", "HEAD", "--runs", "0"), "--runs"),
+                                            (("--against", "HEAD", "--flight-s", "nan"), "--flight-s"),
+                                            (("--against", "HEAD", "--runs", "x"), "--runs"), ((), "--against")])  # fmt: skip
 def test_bad_input_is_one_line_and_exits_2(args, word):
     result = _bench(*args)
     assert result.returncode == 2

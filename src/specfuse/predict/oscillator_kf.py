@@ -244,7 +244,8 @@ class OscillatorBankKF:
         first[:, 0, 1, -1] = -1.0 / self._level_tau
         self._grid = first
         # Chandrasekhar state: P^- H^T, innovation covariance and inverse, increment L M L^T,
-        # and sum_j (g L_j) M_j (g L_j)^T on the grid; ``_prior`` holds their initial values.
+        # and sum_j (g L_j) M_j (g L_j)^T on the grid; ``_prior`` holds their initial values (and,
+        # once the grid is built, those of G L and G P H', so a restart before then resets six).
         p_inf = stationary_covariance(self.omega, self.zeta_omega, self.order) * self.variance[..., None, None]
         pht = np.swapaxes(self._h, 1, 2).copy()
         pht[:, :-1] = (p_inf @ pht[:, :-1].reshape(c, m, self.d, self.p)).reshape(c, -1, self.p)

@@ -480,7 +480,9 @@ class TrackingMpc:
         n = self._n
         u_prev = np.nan_to_num(np.minimum(np.maximum(u_prev, self._u_min), self._u_max), nan=0.0)
         if self._plan_prev is not None:
-            plan = _shifted(self._plan_prev.ravel(), _shift_indices([(0, n, NU)], self._shift, NU * n)).reshape(n, NU)
+            lo_i, hi_i, w = _shift_indices([(0, n, NU)], self._shift, NU * n)
+            flat = self._plan_prev.ravel()
+            plan = _shifted(flat, (lo_i, hi_i, w)).reshape(n, NU)
         else:
             plan = np.tile(u_prev, (n, 1))
         prev, d = u_prev, self._du_max
@@ -502,24 +504,27 @@ class TrackingMpc:
         return MpcSolution(plan[0].copy(), plan, states, "fallback", iters, ms, why)
 
 
-def _shifted(values: np.ndarray, shift: sp.csr_matrix) -> np.ndarray:
-    """``values`` moved along the horizon by the :func:`_shift_indices` matrix, with tiny entries set to zero.
+def _shifted(values: np.ndarray, shift: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """``values`` moved along the horizon by :func:`_shift_indices` output, with tiny entries set to zero.
 
     Flushing matters: held still (a hover with a constant reference), the duals of inactive rows
     decay geometrically from solve to solve into subnormal numbers, and OSQP's iterations then ran
     ten times slower (2.4 ms instead of 0.2 ms after about a thousand identical solves).
     """
-    out = shift @ values
+    lo, hi, w = shift
+    out = values[lo] * w + values[hi] * (1.0 - w)
     out[np.abs(out) < _TINY] = 0.0
     return out
 
 
-def _shift_indices(blocks: list[tuple[int, int, int]], shift: float, size: int) -> sp.csr_matrix:
-    """The sparse matrix (size, size) that moves each time-indexed block ``shift`` steps earlier.
+def _shift_indices(
+    blocks: list[tuple[int, int, int]], shift: float, size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Index pairs and weights that move each time-indexed block ``shift`` steps earlier.
 
     Entry ``j`` of step ``k`` becomes ``w v[lo] + (1 - w) v[hi]``: linear interpolation of the
     same entry at fractional step ``k + shift``, held at the last step. Entries outside the blocks
-    map to themselves. (One sparse product: a third of the time of the two gathers it replaced.)
+    map to themselves.
     """
     lo = np.arange(size)
     hi = np.arange(size)
@@ -534,6 +539,4 @@ def _shift_indices(blocks: list[tuple[int, int, int]], shift: float, size: int) 
             lo[idx] = start + k0 * width + j
             hi[idx] = start + k1 * width + j
             w[idx] = 1.0 - frac
-    rows = np.arange(size)
-    weights, pairs = np.concatenate([w, 1.0 - w]), (np.concatenate([rows, rows]), np.concatenate([lo, hi]))
-    return sp.csr_matrix((weights, pairs), shape=(size, size))
+    return lo, hi, w

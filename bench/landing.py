@@ -25,8 +25,8 @@ import time  # noqa: E402
 from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from specfuse.control.stack import StackConfig  # noqa: E402
-from specfuse.predict.benchmark import parse_seeds  # noqa: E402
+from specfuse.stack.config import StackConfig  # noqa: E402
+from specfuse.evaluation.benchmark import parse_seeds  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
 from specfuse.sim.campaign import done_seeds, run_campaign, summarise  # noqa: E402
 from specfuse.sim.trial import MAX_FLIGHT_S, TrialConfig, run_trial  # noqa: E402

@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 import osqp  # noqa: E402
 
 from specfuse.plan.planner import Planner, PlanResult  # noqa: E402
-from specfuse.predict.benchmark import parse_seeds  # noqa: E402
+from specfuse.evaluation.benchmark import parse_seeds  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
 from specfuse.sim.trial import TrialConfig, run_trial  # noqa: E402
 

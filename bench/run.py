@@ -19,7 +19,7 @@ import platform  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from specfuse.predict.benchmark import parse_seeds, run_scenario  # noqa: E402
+from specfuse.evaluation.benchmark import parse_seeds, run_scenario  # noqa: E402
 from specfuse.predict.methods import METHODS  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
 

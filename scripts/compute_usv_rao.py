@@ -4,7 +4,7 @@ The hull is a parametric monohull (rounded-box sections, tapered entrance with a
 stem, flat transom), meshed here without any external mesher. Radiation and
 diffraction problems are solved in infinite depth at zero forward speed for headings
 0..180 deg; the port/starboard symmetry of the hull gives the headings 195..345 deg.
-The output follows the SpecFuse conventions (see ``specfuse.conventions`` and
+The output follows the SpecFuse conventions (see ``specfuse.core.conventions`` and
 ``docs/hydrodynamics.md``): FLU body frame, ``exp(+i omega t)`` time dependence,
 motions of the centre of gravity per metre of wave amplitude, phase referenced to the
 incident-wave elevation at the body-frame origin.
@@ -26,7 +26,7 @@ from pathlib import Path
 import capytaine as cpt
 import numpy as np
 
-from specfuse.conventions import DOF_NAMES, GRAVITY_MPS2, SEAWATER_DENSITY_KGPM3
+from specfuse.core.conventions import DOF_NAMES, GRAVITY_MPS2, SEAWATER_DENSITY_KGPM3
 
 CPT_DOFS = ("Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw")
 """Capytaine names of the rigid-body DoFs, in SpecFuse order (see ``DOF_NAMES``)."""

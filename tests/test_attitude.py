@@ -12,13 +12,15 @@ import numpy as np
 import pytest
 from scipy import linalg
 
+from specfuse.core.geometry import quat_to_matrix
 from specfuse.control.attitude import AttitudeGains, GeometricController
-from specfuse.control.stack import StackConfig, state_after_commands
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import InputError
-from specfuse.vehicle.quadrotor import BODY_RATE, POSITION, QUATERNION, VELOCITY, X40, Quadrotor, rotation_matrix
+from specfuse.stack.config import StackConfig
+from specfuse.stack.onboard import state_after_commands
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.errors import InputError
+from specfuse.vehicle.quadrotor import BODY_RATE, POSITION, QUATERNION, VELOCITY, X40, QuadrotorDynamics
 
-PLANT = Quadrotor(X40)
+PLANT = QuadrotorDynamics(X40)
 DT = 0.02
 GAINS = AttitudeGains()
 
@@ -45,11 +47,11 @@ def axis_angle(axis, angle: float, yaw: float = 0.0) -> np.ndarray:
 
 
 def tilt_deg(q: np.ndarray) -> float:
-    return math.degrees(math.acos(min(1.0, rotation_matrix(q)[2, 2])))
+    return math.degrees(math.acos(min(1.0, quat_to_matrix(q)[2, 2])))
 
 
 def yaw_of(q: np.ndarray) -> float:
-    r = rotation_matrix(q)
+    r = quat_to_matrix(q)
     return math.atan2(r[1, 0], r[0, 0])
 
 
@@ -60,7 +62,7 @@ def fly(state: np.ndarray, seconds: float, accel_des=np.zeros(3), yaw_des: float
 
 def fly_commands(state: np.ndarray, accel: np.ndarray, yaw_des: float = 0.0, ctl=None):
     """States (n + 1, 18) and commands under the controller for one command per period, ``accel`` (n, 3)."""
-    ctl = ctl or GeometricController(PLANT)
+    ctl = ctl or GeometricController(X40.vehicle)
     states, cmds = [state], []
     for k, a in enumerate(accel):
         cmds.append(ctl.command(a, yaw_des, states[-1][QUATERNION], states[-1][BODY_RATE]))
@@ -71,8 +73,8 @@ def fly_commands(state: np.ndarray, accel: np.ndarray, yaw_des: float = 0.0, ctl
 def test_default_gains_give_fast_well_damped_axes():
     # Per-axis chain angle -> rate -> first-order moment, commands held over 0.02 s, in closed loop
     # with the default gains: discrete poles mapped back to s = log(z) / T.
-    tau = X40.motor_time_constant_s
-    for axis, inertia in enumerate(X40.inertia_kgm2):
+    tau = X40.vehicle.motor_time_constant_s
+    for axis, inertia in enumerate(X40.vehicle.inertia_kgm2):
         a_c = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0 / inertia], [0.0, 0.0, -1.0 / tau]])
         big = np.zeros((4, 4))
         big[:3, :3], big[2, 3] = a_c, 1.0 / tau
@@ -98,7 +100,7 @@ def test_levels_from_a_30_deg_tilt_at_rest_within_half_a_second(axis, yaw):
     assert tilts.max() <= 30.0 + 1e-6  # moves toward level from the first period
     assert np.abs(states[:, BODY_RATE]).max() < 6.0
     thrusts = np.array([c.motor_thrusts_n for c in cmds])
-    assert thrusts.min() >= 0.0 and thrusts.max() <= X40.thrust_max_n
+    assert thrusts.min() >= 0.0 and thrusts.max() <= X40.vehicle.thrust_max_n
     assert abs(yaw_of(states[-1, QUATERNION]) - yaw) < 0.01
 
 
@@ -108,7 +110,7 @@ def test_hover_holds_altitude_and_position():
     drift = np.abs(states[:, POSITION] - start[POSITION]).max(axis=0)
     assert drift.max() < 0.01
     assert not any(c.saturated for c in cmds)
-    np.testing.assert_allclose(cmds[-1].collective_n, X40.mass_kg * GRAVITY_MPS2, rtol=1e-6)
+    np.testing.assert_allclose(cmds[-1].collective_n, X40.vehicle.mass_kg * GRAVITY_MPS2, rtol=1e-6)
 
 
 def _best_delay_s(commanded: np.ndarray, flown: np.ndarray, candidates: np.ndarray) -> float:
@@ -170,12 +172,12 @@ def test_the_commands_in_flight_predict_the_horizontal_state_one_delay_ahead(smo
 
 
 def test_tilt_limit_bounds_the_desired_and_the_flown_attitude():
-    ctl = GeometricController(PLANT)
+    ctl = GeometricController(X40.vehicle)
     level = np.array([1.0, 0.0, 0.0, 0.0])
     cmd = ctl.command(np.array([30.0, 10.0, 0.0]), 0.0, level, np.zeros(3))
     assert cmd.saturated
     np.testing.assert_allclose(tilt_deg(cmd.quaternion_des), math.degrees(GAINS.max_tilt_rad), atol=1e-9)
-    b3 = rotation_matrix(cmd.quaternion_des)[:, 2]
+    b3 = quat_to_matrix(cmd.quaternion_des)[:, 2]
     np.testing.assert_allclose(b3[1] / b3[0], 10.0 / 30.0, rtol=1e-9)  # toward the request
     mild = ctl.command(np.array([2.0, 0.0, 0.0]), 0.0, level, np.zeros(3))
     assert not mild.saturated
@@ -187,13 +189,13 @@ def test_tilt_limit_bounds_the_desired_and_the_flown_attitude():
 
 
 def test_thrust_axis_limit_keeps_the_thrust_within_the_cone():
-    ctl = GeometricController(PLANT)
+    ctl = GeometricController(X40.vehicle)
     level = np.array([1.0, 0.0, 0.0, 0.0])
     normal = np.array([math.sin(math.radians(6.0)), 0.0, math.cos(math.radians(6.0))])  # deck pitched 6 deg
     cone = math.radians(3.0)
     for accel in ([0.0, 4.0, 0.0], [-5.0, 0.0, 0.0], [0.0, 0.0, 0.0]):
         cmd = ctl.command(np.array(accel), 0.3, level, np.zeros(3), thrust_axis_limit=(normal, cone))
-        b3 = rotation_matrix(cmd.quaternion_des)[:, 2]
+        b3 = quat_to_matrix(cmd.quaternion_des)[:, 2]
         assert math.acos(min(1.0, b3 @ normal)) <= cone + 1e-9
     with pytest.raises(ValueError, match="thrust_axis_limit"):
         ctl.command(np.zeros(3), 0.0, level, np.zeros(3), thrust_axis_limit=(np.zeros(3), cone))
@@ -204,18 +206,18 @@ def test_thrust_axis_limit_keeps_the_thrust_within_the_cone():
 
 
 def test_saturated_flag_for_a_4_g_climb_but_not_in_hover():
-    ctl = GeometricController(PLANT)
+    ctl = GeometricController(X40.vehicle)
     level, rest = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)
     assert not ctl.command(np.zeros(3), 0.0, level, rest).saturated
     climb = ctl.command(np.array([0.0, 0.0, 4.0 * GRAVITY_MPS2]), 0.0, level, rest)
     assert climb.saturated
-    np.testing.assert_allclose(climb.motor_thrusts_n, X40.thrust_max_n)  # all in, level
+    np.testing.assert_allclose(climb.motor_thrusts_n, X40.vehicle.thrust_max_n)  # all in, level
     sink = ctl.command(np.array([0.0, 0.0, -2.0 * GRAVITY_MPS2]), 0.0, level, rest)
     assert sink.saturated and sink.collective_n == 0.0  # no downward thrust
 
 
 def test_mixer_keeps_roll_and_pitch_before_collective_and_yaw():
-    ctl = GeometricController(PLANT)
+    ctl = GeometricController(X40.vehicle)
     alloc = PLANT.allocation_matrix()
     tilted = axis_angle((1.0, 1.0, 0.0), math.radians(25.0))
     hover = np.full(4, PLANT.hover_thrust_n)  # pass the thrusts: both calls see the same motor state
@@ -224,8 +226,8 @@ def test_mixer_keeps_roll_and_pitch_before_collective_and_yaw():
     assert not easy.saturated and hard.saturated
     # Same roll/pitch moments although the collective had to give way.
     np.testing.assert_allclose((alloc @ hard.motor_thrusts_n)[1:3], (alloc @ easy.motor_thrusts_n)[1:3], atol=1e-9)
-    assert hard.collective_n < X40.mass_kg * 4.0 * GRAVITY_MPS2 * math.cos(math.radians(25.0))
-    assert hard.motor_thrusts_n.max() == pytest.approx(X40.thrust_max_n)
+    assert hard.collective_n < X40.vehicle.mass_kg * 4.0 * GRAVITY_MPS2 * math.cos(math.radians(25.0))
+    assert hard.motor_thrusts_n.max() == pytest.approx(X40.vehicle.thrust_max_n)
     # A yaw rate on top changes only the yaw moment demand (-k_w r; level desired attitude, no
     # gyroscopic term without roll or pitch rate). A small one is met in full; a large one is cut,
     # leaving roll/pitch and collective untouched.
@@ -252,12 +254,12 @@ def test_commanded_yaw_is_reached():
 
 
 def test_desired_quaternion_is_a_unit_quaternion_with_the_requested_heading():
-    ctl = GeometricController(PLANT)
+    ctl = GeometricController(X40.vehicle)
     for yaw in (-3.0, -1.0, 0.0, 2.0, math.pi):
         cmd = ctl.command(np.array([1.0, -2.0, 0.5]), yaw, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
         q = cmd.quaternion_des
         assert abs(np.linalg.norm(q) - 1.0) < 1e-12 and q[0] >= 0.0
-        r = rotation_matrix(q)
+        r = quat_to_matrix(q)
         heading = math.atan2(r[1, 0], r[0, 0])
         assert abs(math.remainder(heading - yaw, 2.0 * math.pi)) < 0.05  # b1 is b1c projected: close
         assert abs(r[:, 1] @ np.array([math.cos(yaw), math.sin(yaw), 0.0])) < 1e-12  # b2 _|_ b1c
@@ -275,5 +277,5 @@ def test_desired_quaternion_is_a_unit_quaternion_with_the_requested_heading():
     ],
 )
 def test_bad_gains_name_the_field(field, value):
-    with pytest.raises(InputError, match=field):
+    with pytest.raises(ValueError, match=field):
         AttitudeGains(**{field: value})

@@ -15,7 +15,8 @@ import pytest
 from scipy.signal import lfilter
 
 from specfuse.predict.ar import ARPredictor
-from specfuse.predict.base import NotReadyError, SignalPredictor
+from specfuse.core.interfaces import SignalPredictor
+from specfuse.predict.base import NotReadyError
 from specfuse.predict.fft_kf import FFTKFPredictor
 from specfuse.predict.persistence import PersistencePredictor
 

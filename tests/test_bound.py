@@ -10,7 +10,7 @@ import pytest
 
 from scipy import linalg
 
-from specfuse.predict.bound import (
+from specfuse.evaluation.bound import (
     _cross_spectrum,
     _blocks,
     _pad_matrix,
@@ -21,7 +21,7 @@ from specfuse.predict.bound import (
 )
 from specfuse.scenario import Scenario, load_scenario
 from specfuse.world.build import World, build_world
-from specfuse.world.vessel import rotation_matrix
+from specfuse.core.geometry import euler_to_matrix
 
 DT = 0.1
 
@@ -36,7 +36,7 @@ def measured_dof(world: World, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     imu, v = world.deck_imu(), world.vessel
     att = imu.attitude_rad.copy()
     att[:, 2] = np.angle(np.exp(1j * (att[:, 2] - v.heading_rad)))
-    lever = rotation_matrix(att[:, 0], att[:, 1], v.heading_rad + att[:, 2]) @ world.imu_offset_m
+    lever = euler_to_matrix(att[:, 0], att[:, 1], v.heading_rad + att[:, 2]) @ world.imu_offset_m
     c, s = np.cos(v.heading_rad), np.sin(v.heading_rad)
     r_heading = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     xyz = (imu.gnss_position_m - v.track(imu.t) - lever) @ r_heading  # rows R_h^T (...)

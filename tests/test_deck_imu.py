@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from specfuse.conventions import GRAVITY_MPS2
+from specfuse.core.conventions import GRAVITY_MPS2
 from specfuse.scenario import DeckImuSpec
 from specfuse.world.deck_imu import CHANNELS, sample_deck_imu
 from specfuse.world.rao import ParametricRao

@@ -4,9 +4,12 @@ p_conf drops when the data stops being trustworthy and recovers when good data r
 import numpy as np
 import pytest
 
-from specfuse.predict.base import NotReadyError, SignalPredictor
-from specfuse.predict.deck import DeckGeometry, DeckPredictor
-from specfuse.predict.evaluate import simulated_run
+from specfuse.core.interfaces import SignalPredictor
+from specfuse.predict.base import NotReadyError
+from specfuse.core.messages import DeckSample
+from specfuse.core.params import DeckGeometry
+from specfuse.predict.deck import DeckPredictor
+from specfuse.evaluation.scoring import simulated_run
 from specfuse.predict.methods import METHODS, method_factory
 from specfuse.scenario import load_scenario
 from specfuse.world.build import build_world
@@ -21,7 +24,7 @@ def run():
 
 
 def _deck(run, method="specfuse"):
-    return DeckPredictor(method_factory(method, run.imu_spec), run.geometry)
+    return DeckPredictor(method_factory(method, run.imu_spec.sensor_model()), run.geometry)
 
 
 def _stream(run, deck, fault=None, until=DURATION):
@@ -31,7 +34,7 @@ def _stream(run, deck, fault=None, until=DURATION):
         if t > until:
             break
         for tt, ss in fault(t, sample.copy()) if fault is not None else [(t, sample)]:
-            deck.update(tt, ss)
+            deck.update(DeckSample.from_channels(tt, ss))
         conf.append((t, deck.p_conf(t)))
     return np.array(conf)
 
@@ -147,7 +150,7 @@ def _pad_error_at(run, horizon_s, drop_channels=slice(0, 0)):
     for k, (t, sample) in enumerate(zip(run.t, run.imu)):
         sample = sample.copy()
         sample[drop_channels] = np.nan
-        deck.update(t, sample)
+        deck.update(DeckSample.from_channels(t, sample))
         if t >= 60.0 and k % 25 == 0 and k + ahead < run.t.size:
             err.append(deck.forecast(np.array([run.t[k + ahead]])).pad_mean[0] - run.truth_pad[k + ahead])
     return float(np.sqrt(np.mean(np.sum(np.square(err), axis=1))))
@@ -163,11 +166,11 @@ def test_the_accelerometer_sharpens_the_short_horizon_forecast(run):
 def test_sudden_change_of_sea():
     calm = simulated_run(build_world(load_scenario("sea-state-3"), 4, DURATION))
     rough = simulated_run(build_world(load_scenario("sea-state-5"), 4, DURATION))
-    deck = DeckPredictor(method_factory("specfuse", calm.imu_spec), calm.geometry)
+    deck = DeckPredictor(method_factory("specfuse", calm.imu_spec.sensor_model()), calm.geometry)
     conf = []
     for k, t in enumerate(calm.t):
         sample = calm.imu[k] if t < FAULT_AT else rough.imu[k]
-        deck.update(t, sample)
+        deck.update(DeckSample.from_channels(t, sample))
         conf.append((t, deck.p_conf(t)))
     conf = np.array(conf)
     _forecast_ok(deck)
@@ -182,9 +185,9 @@ def test_pad_forecast_matches_its_own_geometry(run):
     deck = _deck(run, "persistence")
     _stream(run, deck, until=120.0)
     f = deck.forecast(deck.t_last + np.array([0.0, 1.0]))
-    from specfuse.world.vessel import rotation_matrix
+    from specfuse.core.geometry import euler_to_matrix
 
-    rot = rotation_matrix(f.attitude_mean[:, 0], f.attitude_mean[:, 1], f.attitude_mean[:, 2])
+    rot = euler_to_matrix(f.attitude_mean[:, 0], f.attitude_mean[:, 1], f.attitude_mean[:, 2])
     np.testing.assert_allclose(f.pad_mean, f.cg_mean + rot @ run.geometry.pad_offset_m, atol=1e-12)
     np.testing.assert_array_equal(f.deck_normal, rot[:, :, 2])  # the deck's normal from the same attitude
     truth = run.truth_pad[np.searchsorted(run.t, deck.t_last)]
@@ -205,6 +208,6 @@ def test_the_mean_pad_track_is_a_snapshot(run):
     assert np.linalg.norm(before[0, :2] - truth[:2]) < 1.0
     for t, sample in zip(run.t, run.imu):
         if 100.0 < t <= 130.0:
-            deck.update(t, sample)
+            deck.update(DeckSample.from_channels(t, sample))
     np.testing.assert_array_equal(track(times), before)
     assert not np.array_equal(deck.mean_pad(times), before)  # the live trend did move

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from specfuse.control.estimator import EstimatorConfig, UavEstimator
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import InputError
+from specfuse.core.geometry import quat_to_matrix
+from specfuse.estimate.estimator import EstimatorConfig, UavEstimator
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.errors import InputError
 from specfuse.vehicle.quadrotor import (
     BODY_RATE,
     MOTOR_THRUST,
@@ -18,13 +19,14 @@ from specfuse.vehicle.quadrotor import (
     QUATERNION,
     VELOCITY,
     X40,
-    Quadrotor,
-    rotation_matrix,
+    QuadrotorDynamics,
+    rigid_body_state,
 )
-from specfuse.vehicle.sensors import GnssSample, ImuSample, UavSensors, UavSensorSpec
+from specfuse.core.messages import GnssSample, ImuSample
+from specfuse.vehicle.sensors import UavSensors, UavSensorSpec
 
 DT = 0.02
-PLANT = Quadrotor(X40)
+PLANT = QuadrotorDynamics(X40)
 WIND = np.array([3.0, -2.0, 0.0])
 SETTLE = 100  # cycles (2 s) left out of the error statistics
 
@@ -43,15 +45,15 @@ def _truth_controller(t: float, x: np.ndarray) -> np.ndarray:
     """Test harness only: a geometric tracking controller on the true state, heading held at 0."""
     p, v, a = _reference(t)
     acc = a + 4.0 * (p - x[POSITION]) + 3.0 * (v - x[VELOCITY]) + [0.0, 0.0, GRAVITY_MPS2]
-    rot = rotation_matrix(x[QUATERNION])
-    thrust = X40.mass_kg * acc @ rot[:, 2]
+    rot = quat_to_matrix(x[QUATERNION])
+    thrust = X40.vehicle.mass_kg * acc @ rot[:, 2]
     b3 = acc / np.linalg.norm(acc)
     b2 = np.cross(b3, [1.0, 0.0, 0.0])
     b2 /= np.linalg.norm(b2)
     desired = np.column_stack([np.cross(b2, b3), b2, b3])
     e = 0.5 * (desired.T @ rot - rot.T @ desired)
     e_rot = np.array([e[2, 1], e[0, 2], e[1, 0]])
-    moments = np.array(X40.inertia_kgm2) * (-150.0 * e_rot - 25.0 * x[BODY_RATE])
+    moments = np.array(X40.vehicle.inertia_kgm2) * (-150.0 * e_rot - 25.0 * x[BODY_RATE])
     return PLANT.motor_thrusts(thrust, moments)
 
 
@@ -77,7 +79,7 @@ def _fly(cycles: int, wind=WIND, spec: UavSensorSpec | None = None, seed: int = 
     for k in range(cycles):
         t = k * DT
         force = PLANT.specific_force_body(x, wind)
-        frames.append(sensors.sample(t, x, force, np.zeros(3), np.array([0.0, 0.0, 1.0])))
+        frames.append(sensors.sample(t, rigid_body_state(x), force, np.zeros(3), np.array([0.0, 0.0, 1.0])))
         ts.append(t)
         states.append(x)
         forces.append(force)
@@ -89,7 +91,7 @@ def _fly(cycles: int, wind=WIND, spec: UavSensorSpec | None = None, seed: int = 
 
 def _estimate(flight: Flight, config=EstimatorConfig(), gnss=lambda t, fix: fix, each=None) -> dict[str, np.ndarray]:
     """Run the estimator over a flight; ``gnss(t, fix)`` may alter each fix; ``each(est, k)`` is called per cycle."""
-    est = UavEstimator(config, DT)
+    est = UavEstimator(config, DT, X40.vehicle)
     x0 = flight.states[0]
     est.initialise(flight.t[0], x0[POSITION], x0[VELOCITY], flight.frames[0].imu.attitude_quat)
     keys = ("position_m", "velocity_mps", "body_rate_radps", "external_accel_mps2", "position_std_m")
@@ -126,7 +128,7 @@ def run(flight):
 def test_flight_is_a_real_workout(flight):
     speed = np.linalg.norm(flight.states[:, VELOCITY], axis=1)
     assert speed[SETTLE:].min() > 0.9  # always moving, ~1 m/s^2 of centripetal acceleration
-    tilt = np.degrees(np.arccos(np.clip([rotation_matrix(q)[2, 2] for q in flight.states[:, QUATERNION]], -1, 1)))
+    tilt = np.degrees(np.arccos(np.clip([quat_to_matrix(q)[2, 2] for q in flight.states[:, QUATERNION]], -1, 1)))
     assert tilt.max() > 5.0
 
 
@@ -172,8 +174,8 @@ def test_replay_equals_fixes_applied_without_delay():
 
 def test_out_of_order_fixes_give_the_in_order_result(flight):
     """Fixes delivered pairwise swapped (the later capture first) end where in-order delivery does."""
-    ordered = UavEstimator(EstimatorConfig(), DT)
-    swapped = UavEstimator(EstimatorConfig(), DT)
+    ordered = UavEstimator(EstimatorConfig(), DT, X40.vehicle)
+    swapped = UavEstimator(EstimatorConfig(), DT, X40.vehicle)
     x0 = flight.states[0]
     for est in (ordered, swapped):
         est.initialise(0.0, x0[POSITION], x0[VELOCITY], flight.frames[0].imu.attitude_quat)
@@ -243,7 +245,7 @@ def test_biases_are_estimated_and_removed():
     run = _estimate(flight, config=EstimatorConfig(initial_accel_bias_std_mps2=0.2))
     est = run["estimator"]
     # a world-frame random walk: it follows the body bias seen through the recent (few-degree) tilts
-    recent = np.mean([rotation_matrix(q) @ bias for q in flight.states[-500:, QUATERNION]], axis=0)
+    recent = np.mean([quat_to_matrix(q) @ bias for q in flight.states[-500:, QUATERNION]], axis=0)
     np.testing.assert_allclose(est.accel_bias_mps2, recent, atol=0.02)
     np.testing.assert_allclose(est.gyro_bias_radps, flight.sensors.gyro_bias_radps, atol=0.002)
     rate_err = run["body_rate_radps"] - flight.states[:, BODY_RATE]
@@ -255,7 +257,7 @@ def test_biases_are_estimated_and_removed():
 
 
 def test_integrates_a_linear_acceleration_exactly_over_uneven_steps():
-    est = UavEstimator(EstimatorConfig(), DT)
+    est = UavEstimator(EstimatorConfig(), DT, X40.vehicle)
     level = np.array([1.0, 0.0, 0.0, 0.0])
     est.initialise(0.0, np.zeros(3), np.zeros(3), level)
     jerk = np.array([0.5, -0.2, 0.1])
@@ -263,7 +265,7 @@ def test_integrates_a_linear_acceleration_exactly_over_uneven_steps():
     for step in [0.0, 0.02, 0.02, 0.04, 0.02, 0.013, 0.02, 0.06, 0.02] * 5:
         t += step
         accel = jerk * t + [0.0, 0.0, GRAVITY_MPS2]
-        est.predict(ImuSample(t, accel, np.zeros(3), level), X40.mass_kg * GRAVITY_MPS2)
+        est.predict(ImuSample(t, accel, np.zeros(3), level), X40.vehicle.mass_kg * GRAVITY_MPS2)
     e = est.estimate
     assert e.t_s == pytest.approx(t)
     np.testing.assert_allclose(e.position_m, jerk * t**3 / 6.0, rtol=1e-10)
@@ -273,7 +275,7 @@ def test_integrates_a_linear_acceleration_exactly_over_uneven_steps():
 
 
 def test_fix_older_than_the_history_is_dropped():
-    est = UavEstimator(EstimatorConfig(history_s=0.2), DT)
+    est = UavEstimator(EstimatorConfig(history_s=0.2), DT, X40.vehicle)
     level = np.array([1.0, 0.0, 0.0, 0.0])
     est.initialise(0.0, np.zeros(3), np.zeros(3), level)
     for k in range(1, 30):
@@ -288,7 +290,7 @@ def test_fix_older_than_the_history_is_dropped():
 
 
 def test_used_before_initialise():
-    est = UavEstimator(EstimatorConfig(), DT)
+    est = UavEstimator(EstimatorConfig(), DT, X40.vehicle)
     imu = ImuSample(0.0, np.array([0.0, 0.0, GRAVITY_MPS2]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
     for call in (lambda: est.predict(imu, 17.6), lambda: est.update_gnss(GnssSample(0.0, np.zeros(3), np.zeros(3))),
                  lambda: est.estimate, lambda: est.estimate_at(0.0)):  # fmt: skip
@@ -297,7 +299,7 @@ def test_used_before_initialise():
 
 
 def test_imu_from_the_past_is_refused():
-    est = UavEstimator(EstimatorConfig(), DT)
+    est = UavEstimator(EstimatorConfig(), DT, X40.vehicle)
     level = np.array([1.0, 0.0, 0.0, 0.0])
     est.initialise(1.0, np.zeros(3), np.zeros(3), level)
     with pytest.raises(ValueError, match="older than the estimate"):
@@ -318,19 +320,19 @@ def test_imu_from_the_past_is_refused():
     ],
 )
 def test_bad_config_names_the_field(field, value):
-    with pytest.raises(InputError, match=f"estimator: {field}="):
+    with pytest.raises(ValueError, match=field):
         EstimatorConfig(**{field: value})
 
 
 def test_bad_period():
-    with pytest.raises(InputError, match="dt_s"):
-        UavEstimator(EstimatorConfig(), -0.02)
+    with pytest.raises(ValueError, match="dt_s"):
+        UavEstimator(EstimatorConfig(), -0.02, X40.vehicle)
 
 
 def _true_external_accel(states: np.ndarray, forces: np.ndarray) -> np.ndarray:
     """World acceleration beyond thrust and gravity, from the plant: ``R (f - T/m e_z)``."""
     return np.array([
-        rotation_matrix(x[QUATERNION]) @ (f - [0.0, 0.0, x[MOTOR_THRUST].sum() / X40.mass_kg])
+        quat_to_matrix(x[QUATERNION]) @ (f - [0.0, 0.0, x[MOTOR_THRUST].sum() / X40.vehicle.mass_kg])
         for x, f in zip(states, forces)
     ])  # fmt: skip
 
@@ -338,7 +340,7 @@ def _true_external_accel(states: np.ndarray, forces: np.ndarray) -> np.ndarray:
 def test_external_accel_follows_the_motor_lag_through_collective_steps():
     """Square-wave collective (level, open loop, calm air): thrust steps are not disturbances."""
     sensors = UavSensors(UavSensorSpec(), np.random.default_rng(3), DT)
-    est = UavEstimator(EstimatorConfig(), DT)
+    est = UavEstimator(EstimatorConfig(), DT, X40.vehicle)
     x = PLANT.hover_state([0.0, 0.0, 10.0])
     est.initialise(0.0, x[POSITION], x[VELOCITY], x[QUATERNION])
     calm = np.zeros(3)
@@ -347,7 +349,7 @@ def test_external_accel_follows_the_motor_lag_through_collective_steps():
     for k in range(300):
         t = k * DT
         force = PLANT.specific_force_body(x, calm)
-        frame = sensors.sample(t, x, force, np.zeros(3), np.array([0.0, 0.0, 1.0]))
+        frame = sensors.sample(t, rigid_body_state(x), force, np.zeros(3), np.array([0.0, 0.0, 1.0]))
         est.predict(frame.imu, 4.0 * cmd)
         for fix in frame.gnss:
             est.update_gnss(fix)

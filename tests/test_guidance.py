@@ -8,7 +8,7 @@ import pytest
 
 from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook
 from specfuse.control.supervisor import Phase
-from specfuse.conventions import GRAVITY_MPS2
+from specfuse.core.conventions import GRAVITY_MPS2
 
 GEAR = 0.12
 M = 40

@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 
 from specfuse.cli import main
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 from specfuse.scenario import load_scenario
 from specfuse.sim.campaign import done_seeds, run_campaign, success_interval, summarise
 from specfuse.sim.faults import Faults
 from specfuse.sim.touchdown import evaluate_touchdown
 from specfuse.sim.trial import TrialConfig, run_trial
-from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, X40, Quadrotor
+from specfuse.core.geometry import matrix_to_quat
+from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, X40, QuadrotorDynamics, rigid_body_state
 from specfuse.world.build import build_world
 
 PAPER = load_scenario("paper-sim")
@@ -94,29 +95,23 @@ def test_deck_inclination_over_35_deg_never_lands():
 
 def test_touchdown_metrics_in_the_deck_frame():
     world = build_world(PAPER, 3, 30.0)
-    quad = Quadrotor(X40)
+    quad = QuadrotorDynamics(X40)
     t = 12.0
     pad = world.pad(np.array([t]))
     rot = pad.rotation[0]
     state = quad.hover_state(pad.position[0] + rot @ np.array([0.036, -0.048, 0.12]))
     # Square to the deck, moving with it plus 0.5 m/s into it and 0.2 m/s along its x axis.
-    w, x, y, z = _quaternion_from_matrix(rot)
-    state[QUATERNION] = [w, x, y, z]
+    state[QUATERNION] = matrix_to_quat(rot)
     deck_v = world.vessel.point(np.array([t]), world.pad_offset_m + np.array([0.036, -0.048, 0.0])).velocity[0]
     state[VELOCITY] = deck_v - 0.5 * rot[:, 2] + 0.2 * rot[:, 0]
-    td = evaluate_touchdown(quad, world.vessel, world.pad_offset_m, t, state)
+    td = evaluate_touchdown(world.vessel, world.pad_offset_m, t, rigid_body_state(state))
     assert td.deviation_m == pytest.approx(0.06, abs=1e-9)
     assert td.attitude_error_rad == pytest.approx(0.0, abs=1e-6)
     assert td.normal_speed_mps == pytest.approx(0.5, abs=1e-6)
     assert td.tangential_speed_mps == pytest.approx(0.2, abs=1e-6)
     assert not td.success and td.failed_on == ("deviation",)  # 6 cm is outside the 5 cm envelope
     state[POSITION] = pad.position[0] + rot @ np.array([0.01, 0.0, 0.12])
-    assert evaluate_touchdown(quad, world.vessel, world.pad_offset_m, t, state).success
-
-
-def _quaternion_from_matrix(r: np.ndarray) -> tuple[float, float, float, float]:
-    w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
-    return w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w)
+    assert evaluate_touchdown(world.vessel, world.pad_offset_m, t, rigid_body_state(state)).success
 
 
 def test_campaign_appends_results_and_resumes(tmp_path):
@@ -170,7 +165,7 @@ def test_land_cli_bad_input_is_one_line(capsys, argv, word):
 
 
 def test_trial_config_is_validated():
-    with pytest.raises(InputError, match="max_flight_s"):
+    with pytest.raises(ValueError, match="max_flight_s"):
         TrialConfig(PAPER, 1, max_flight_s=5000.0)
 
 

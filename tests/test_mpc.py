@@ -12,12 +12,15 @@ import math
 import numpy as np
 import pytest
 
+from specfuse.core.geometry import quat_to_matrix
 from specfuse.control.attitude import GeometricController
 from specfuse.control.mpc import MpcConfig, TrackingMpc, double_integrator, terminal_weight
-from specfuse.errors import InputError
-from specfuse.vehicle.quadrotor import BODY_RATE, MOTOR_THRUST, QUATERNION, X40, Quadrotor, rotation_matrix
+from specfuse.core.errors import InputError
+from specfuse.vehicle.quadrotor import BODY_RATE, MOTOR_THRUST, QUATERNION, X40, QuadrotorDynamics
 
-CFG = MpcConfig()
+CFG = MpcConfig(q_position=(20.0, 20.0, 40.0), r_increment=(2.0, 2.0, 1.5), accel_min_mps2=(-6.0, -6.0, -4.0),
+                accel_max_mps2=(6.0, 6.0, 6.0), solve_period_s=None)  # fmt: skip
+"""A moderate tuning (poles near 3-4 rad/s) whose smooth test references stay inside every bound."""
 N = CFG.horizon
 
 
@@ -294,13 +297,13 @@ def test_closed_loop_step_on_the_double_integrator_has_no_steady_state_error():
     ],
 )
 def test_bad_config_names_the_field(field, value):
-    with pytest.raises(InputError, match=field):
+    with pytest.raises(ValueError, match=field):
         MpcConfig(**{field: value})
 
 
 # --- the whole stack on the plant -------------------------------------------------------------
 
-PLANT = Quadrotor(X40)
+PLANT = QuadrotorDynamics(X40)
 PERIOD = 0.02
 WIND = np.array([8.0, 0.0, 0.0])
 
@@ -321,7 +324,7 @@ def fly_stack(reference, seconds: float, wind_fn, wind_mps: np.ndarray) -> tuple
     ``R (specific force - thrust / m e_z)``.
     """
     cfg = dataclasses.replace(CFG, solve_period_s=PERIOD)
-    mpc, ctl = TrackingMpc(cfg), GeometricController(PLANT)
+    mpc, ctl = TrackingMpc(cfg), GeometricController(X40.vehicle)
     x = PLANT.hover_state(reference(np.zeros(1))[0, :3])
     u = np.zeros(3)
     times, states, statuses = [], [], []
@@ -331,8 +334,8 @@ def fly_stack(reference, seconds: float, wind_fn, wind_mps: np.ndarray) -> tuple
         u = sol.accel_mps2
         statuses.append(sol.status)
         drag = PLANT.specific_force_body(x, wind_mps)
-        drag[2] -= x[MOTOR_THRUST].sum() / X40.mass_kg
-        ext = rotation_matrix(x[QUATERNION]) @ drag
+        drag[2] -= x[MOTOR_THRUST].sum() / X40.vehicle.mass_kg
+        ext = quat_to_matrix(x[QUATERNION]) @ drag
         cmd = ctl.command(u, 0.0, x[QUATERNION], x[BODY_RATE], external_accel_mps2=ext)
         x = PLANT.step(x, cmd.motor_thrusts_n, PERIOD, wind_fn, t)
         times.append(t + PERIOD)
@@ -351,7 +354,7 @@ def test_stack_flies_a_2_m_step_in_8_mps_wind():
     assert set(statuses) <= {"solved", "solved_inaccurate"}
     assert np.linalg.norm(states[-1, :3] - [2.0, 0.0, 5.0]) < 0.03
     assert np.abs(states[:, 2] - 5.0).max() < 0.1  # altitude held through the manoeuvre
-    tilt = np.degrees(np.arccos(np.clip([rotation_matrix(q)[2, 2] for q in states[:, QUATERNION]], -1, 1)))
+    tilt = np.degrees(np.arccos(np.clip([quat_to_matrix(q)[2, 2] for q in states[:, QUATERNION]], -1, 1)))
     assert tilt.max() < math.degrees(0.61) + 3.0
 
 

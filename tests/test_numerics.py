@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from specfuse.numerics import uniform_gradient
+from specfuse.core.numerics import uniform_gradient
 
 
 @pytest.mark.parametrize("shape", [(27, 3), (2, 3), (5,)])

@@ -12,7 +12,7 @@ the future, or the simulated sea is too discrete to behave as a continuous spect
 import numpy as np
 import pytest
 
-from specfuse.predict.benchmark import run_scenario
+from specfuse.evaluation.benchmark import run_scenario
 from specfuse.scenario import load_scenario
 
 TOLERANCE = 0.8
@@ -37,8 +37,8 @@ def test_every_method_stays_above_the_bound(scenario, methods):
 
 def test_the_check_catches_a_predictor_that_peeks():
     """A forecast built from the future truth plus tiny noise lands far below the bound."""
-    from specfuse.predict.bound import predictability_bound
-    from specfuse.predict.evaluate import simulated_run
+    from specfuse.evaluation.bound import predictability_bound
+    from specfuse.evaluation.scoring import simulated_run
     from specfuse.world.build import build_world
 
     spec = load_scenario("paper-sim")

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import InputError
+from specfuse.core.geometry import quat_to_matrix
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.errors import InputError
 from specfuse.vehicle.battery import LIPO_6S_5000MAH, rotor_power_w
 from specfuse.vehicle.quadrotor import (
     BODY_RATE,
@@ -20,14 +21,13 @@ from specfuse.vehicle.quadrotor import (
     SOC,
     VELOCITY,
     X40,
-    Quadrotor,
-    rotation_matrix,
+    QuadrotorDynamics,
 )
 from specfuse.world.wind import WindField, WindParams
 
 DT = 0.02  # the 50 Hz control period
-PLANT = Quadrotor(X40)
-NO_DRAG = Quadrotor(dataclasses.replace(X40, drag_linear_nspm=(0.0, 0.0, 0.0), drag_quadratic_kgpm=(0.0, 0.0, 0.0)))
+PLANT = QuadrotorDynamics(X40)
+NO_DRAG = QuadrotorDynamics(dataclasses.replace(X40, drag_linear_nspm=(0.0, 0.0, 0.0), drag_quadratic_kgpm=(0.0, 0.0, 0.0)))
 
 
 def calm(t: np.ndarray, pos: np.ndarray) -> np.ndarray:
@@ -67,7 +67,7 @@ def test_hover_equilibrium_stays_put_and_level():
 def test_quaternion_convention_and_leg_tips():
     """Yaw +90 deg turns body +x (the nose) to world +y (North); the gear hangs 0.12 m below the CG."""
     state = PLANT.hover_state([0.0, 0.0, 5.0], yaw_rad=math.pi / 2)
-    nose = rotation_matrix(state[QUATERNION]) @ [1.0, 0.0, 0.0]
+    nose = quat_to_matrix(state[QUATERNION]) @ [1.0, 0.0, 0.0]
     np.testing.assert_allclose(nose, [0.0, 1.0, 0.0], rtol=0.0, atol=1e-15)
     tips = PLANT.leg_tips_world(state)
     np.testing.assert_allclose(tips[:, 2], 4.88)
@@ -82,7 +82,7 @@ def test_mixer_inverts_allocation_inside_limits():
         thrust = rng.uniform(10.0, 40.0)
         moments = rng.uniform(-1.0, 1.0, 3) * [0.4, 0.4, 0.04]
         motors = PLANT.motor_thrusts(thrust, moments)
-        assert np.all((motors > 0.0) & (motors < X40.thrust_max_n))
+        assert np.all((motors > 0.0) & (motors < X40.vehicle.thrust_max_n))
         np.testing.assert_allclose(alloc @ motors, np.r_[thrust, moments], rtol=1e-12, atol=1e-12)
 
 
@@ -94,7 +94,7 @@ def test_mixer_signs_and_clipping():
     assert np.all(yaw[[1, 3]] > 0) and np.all(yaw[[0, 2]] < 0)  # +yaw: more from the clockwise rotors
     for thrust, moments in [(100.0, [0, 0, 0]), (-5.0, [0, 0, 0]), (20.0, [5.0, -3.0, 1.0])]:
         motors = PLANT.motor_thrusts(thrust, moments)
-        assert np.all((motors >= 0.0) & (motors <= X40.thrust_max_n))
+        assert np.all((motors >= 0.0) & (motors <= X40.vehicle.thrust_max_n))
     np.testing.assert_array_equal(PLANT.motor_thrusts(100.0, [0, 0, 0]), 15.0)
     np.testing.assert_array_equal(PLANT.motor_thrusts(-5.0, [0, 0, 0]), 0.0)
 
@@ -110,7 +110,7 @@ def test_motor_first_order_lag():
     cmd = np.full(4, 8.0)
     states = fly(PLANT, start, cmd, 0.2)
     t = np.arange(len(states)) * DT
-    expected = 8.0 + (PLANT.hover_thrust_n - 8.0) * np.exp(-t / X40.motor_time_constant_s)
+    expected = 8.0 + (PLANT.hover_thrust_n - 8.0) * np.exp(-t / X40.vehicle.motor_time_constant_s)
     np.testing.assert_allclose(states[:, MOTOR_THRUST], np.repeat(expected[:, None], 4, axis=1), rtol=1e-12)
 
 
@@ -130,7 +130,7 @@ def test_free_fall_with_drag_reaches_terminal_speed():
     start[MOTOR_THRUST] = 0.0
     end = fly(PLANT, start, np.zeros(4), 15.0)[-1]
     c1, c2 = X40.drag_linear_nspm[2], X40.drag_quadratic_kgpm[2]
-    terminal = (-c1 + math.sqrt(c1 * c1 + 4.0 * c2 * X40.mass_kg * GRAVITY_MPS2)) / (2.0 * c2)
+    terminal = (-c1 + math.sqrt(c1 * c1 + 4.0 * c2 * X40.vehicle.mass_kg * GRAVITY_MPS2)) / (2.0 * c2)
     assert end[5] == pytest.approx(-terminal, rel=1e-4)
 
 
@@ -144,7 +144,7 @@ def test_pure_moment_gives_angular_acceleration_m_over_i(axis):
     seconds = 1.0 if axis == 2 else 0.2
     states = fly(NO_DRAG, start, cmd, seconds)
     t = np.arange(len(states)) * DT
-    alpha = moments[axis] / X40.inertia_kgm2[axis]
+    alpha = moments[axis] / X40.vehicle.inertia_kgm2[axis]
     expected_rate = np.zeros((len(states), 3))
     expected_rate[:, axis] = alpha * t
     np.testing.assert_allclose(states[:, BODY_RATE], expected_rate, rtol=0.0, atol=1e-10)
@@ -162,7 +162,7 @@ def test_drag_acts_along_the_wind_and_the_vehicle_drifts_with_it():
     first = PLANT.step(start, hover, 0.0025, steady(tuple(wind)), 0.0)  # one substep from rest
     speed = np.linalg.norm(wind)
     c1, c2 = X40.drag_linear_nspm[0], X40.drag_quadratic_kgpm[0]
-    expected = (c1 + c2 * speed) * wind / X40.mass_kg
+    expected = (c1 + c2 * speed) * wind / X40.vehicle.mass_kg
     np.testing.assert_allclose(first[VELOCITY] / 0.0025, expected, rtol=1e-3, atol=1e-12)
     states = fly(PLANT, start, hover, 60.0, steady(tuple(wind)))
     v = states[:, VELOCITY]
@@ -172,17 +172,17 @@ def test_drag_acts_along_the_wind_and_the_vehicle_drifts_with_it():
     slip = np.linalg.norm(wind - v, axis=1)  # air-relative speed, decaying to zero
     assert np.all(np.diff(slip) < 0.0) and slip[-1] < 0.01
     late = slip[-1] / slip[-501]  # last 10 s, where the linear term dominates: exp(-c1 t / m)
-    assert late == pytest.approx(math.exp(-10.0 * c1 / X40.mass_kg), rel=0.01)
+    assert late == pytest.approx(math.exp(-10.0 * c1 / X40.vehicle.mass_kg), rel=0.01)
 
 
 def test_held_against_wind_thrust_tilt_balances_drag():
     w = 8.0
-    m, g = X40.mass_kg, GRAVITY_MPS2
+    m, g = X40.vehicle.mass_kg, GRAVITY_MPS2
     c1, c2 = np.array(X40.drag_linear_nspm), np.array(X40.drag_quadratic_kgpm)
 
     def residual(z):
         pitch, thrust = z
-        rot = rotation_matrix([math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0])
+        rot = quat_to_matrix([math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0])
         air_body = rot.T @ [-w, 0.0, 0.0]
         force = rot @ (np.array([0.0, 0.0, thrust]) - (c1 + c2 * w) * air_body) - [0.0, 0.0, m * g]
         return force[[0, 2]]
@@ -203,7 +203,7 @@ def test_rk4_is_fourth_order():
     wind = steady((4.0, -2.0, 1.0))
     finals = []
     for rate in (200.0, 400.0, 800.0):
-        plant = Quadrotor(X40, rate_hz=rate)
+        plant = QuadrotorDynamics(X40, rate_hz=rate)
         finals.append(fly(plant, plant.hover_state([0.0, 0.0, 10.0]), manoeuvre, 2.0, wind)[-1, :13])
     coarse, fine = np.abs(finals[0] - finals[1]).max(), np.abs(finals[1] - finals[2]).max()
     assert 1e-11 < fine < 1e-6  # well above round-off, well below the motion
@@ -223,14 +223,15 @@ def test_unit_quaternion_and_determinism():
 
 def test_torque_free_tumble_conserves_momentum_energy_and_unit_norm():
     """Motors off, no drag, three unequal inertias: ``R I w`` and ``w . I w`` are invariants."""
-    params = dataclasses.replace(NO_DRAG.params, inertia_kgm2=(0.010, 0.013, 0.020))
-    plant = Quadrotor(params, rate_hz=200.0)
+    vehicle = dataclasses.replace(NO_DRAG.params.vehicle, inertia_kgm2=(0.010, 0.013, 0.020))
+    params = dataclasses.replace(NO_DRAG.params, vehicle=vehicle)
+    plant = QuadrotorDynamics(params, rate_hz=200.0)
     start = plant.hover_state([0.0, 0.0, 100.0])
     start[MOTOR_THRUST] = 0.0
     start[BODY_RATE] = [3.0, -2.0, 8.0]
     states = fly(plant, start, np.zeros(4), 10.0)
-    inertia = np.array(params.inertia_kgm2)
-    momentum = np.array([rotation_matrix(s[QUATERNION]) @ (inertia * s[BODY_RATE]) for s in states])
+    inertia = np.array(vehicle.inertia_kgm2)
+    momentum = np.array([quat_to_matrix(s[QUATERNION]) @ (inertia * s[BODY_RATE]) for s in states])
     energy = np.einsum("ni,i,ni->n", states[:, BODY_RATE], inertia, states[:, BODY_RATE])
     np.testing.assert_allclose(momentum, np.tile(momentum[0], (len(states), 1)), rtol=0.0, atol=1e-8)
     np.testing.assert_allclose(energy, energy[0], rtol=1e-8)
@@ -295,13 +296,13 @@ def test_hover_endurance_is_plausible():
 
 
 def test_invalid_parameters_are_rejected():
-    with pytest.raises(InputError, match="mass_kg"):
-        dataclasses.replace(X40, mass_kg=0.0)
-    with pytest.raises(InputError, match="overlap"):
+    with pytest.raises(ValueError, match="mass_kg"):
+        dataclasses.replace(X40.vehicle, mass_kg=0.0)
+    with pytest.raises(ValueError, match="overlap"):
         dataclasses.replace(X40, rotor_radius_m=0.2)
-    with pytest.raises(InputError, match="inertia"):
-        dataclasses.replace(X40, inertia_kgm2=(0.01, 0.01, 0.05))
-    with pytest.raises(InputError, match="rate_hz"):
-        Quadrotor(X40, rate_hz=100.0)
-    with pytest.raises(InputError, match="soc_points"):
+    with pytest.raises(ValueError, match="inertia"):
+        dataclasses.replace(X40.vehicle, inertia_kgm2=(0.01, 0.01, 0.05))
+    with pytest.raises(ValueError, match="rate_hz"):
+        QuadrotorDynamics(X40, rate_hz=100.0)
+    with pytest.raises(ValueError, match="soc_points"):
         dataclasses.replace(LIPO_6S_5000MAH, soc_points=(0.0, 0.5, 0.4) + LIPO_6S_5000MAH.soc_points[3:])

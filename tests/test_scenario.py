@@ -6,7 +6,7 @@ import sys
 import pytest
 import yaml
 
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 from specfuse.scenario import load_scenario, parse_scenario, preset_names
 
 

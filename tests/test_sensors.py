@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from specfuse.errors import InputError
-from specfuse.vehicle.quadrotor import BODY_RATE, QUATERNION, VELOCITY, X40, Quadrotor
-from specfuse.vehicle.sensors import SensorFrame, UavSensors, UavSensorSpec
+from specfuse.core.errors import InputError
+from specfuse.vehicle.quadrotor import BODY_RATE, QUATERNION, VELOCITY, X40, QuadrotorDynamics, rigid_body_state
+from specfuse.core.messages import SensorFrame
+from specfuse.vehicle.sensors import UavSensors, UavSensorSpec
 
 DT = 0.02
-PLANT = Quadrotor(X40)
+PLANT = QuadrotorDynamics(X40)
 PAD = np.zeros(3)
 UP = np.array([0.0, 0.0, 1.0])
 CLEAN_TAG = UavSensorSpec(tag_noise_base_m=0.0, tag_noise_slope_1pm=0.0, tag_dropout_probability=0.0)
@@ -28,7 +29,7 @@ def _run(sensors: UavSensors, states, pad=PAD, normal=UP, t0=0.0) -> list[tuple[
     out = []
     for k, x in enumerate(states):
         t = t0 + k * DT
-        out.append((t, sensors.sample(t, x, PLANT.specific_force_body(x, np.zeros(3)), pad, normal)))
+        out.append((t, sensors.sample(t, rigid_body_state(x), PLANT.specific_force_body(x, np.zeros(3)), pad, normal)))
     return out
 
 
@@ -51,7 +52,7 @@ def test_imu_noise_bias_and_attitude_statistics():
     x[BODY_RATE] = [0.1, -0.2, 0.3]
     force = PLANT.specific_force_body(x, np.zeros(3))
     n = 5000
-    imu = [sensors.sample(k * DT, x, force, PAD, UP).imu for k in range(n)]
+    imu = [sensors.sample(k * DT, rigid_body_state(x), force, PAD, UP).imu for k in range(n)]
     accel_err = np.array([s.accel_body_mps2 for s in imu]) - force
     gyro_err = np.array([s.gyro_body_radps for s in imu]) - x[BODY_RATE]
     # the bias is constant over the trial, the noise white with the spec's deviation
@@ -95,7 +96,7 @@ def test_gnss_rate_latency_and_noise():
     for k in range(n):
         t = k * DT
         x = state(t)
-        frame = sensors.sample(t, x, PLANT.specific_force_body(x, np.zeros(3)), PAD, UP)
+        frame = sensors.sample(t, rigid_body_state(x), PLANT.specific_force_body(x, np.zeros(3)), PAD, UP)
         for fix in frame.gnss:
             released.append(t)
             fixes.append(fix)
@@ -265,10 +266,10 @@ def test_frame_contents_and_positions():
     ],
 )
 def test_bad_spec_names_the_field(field, value):
-    with pytest.raises(InputError, match=f"uav sensors: {field}="):
+    with pytest.raises(ValueError, match=field):
         UavSensorSpec(**{field: value})
 
 
 def test_bad_control_period():
-    with pytest.raises(InputError, match="dt_control_s"):
+    with pytest.raises(ValueError, match="dt_control_s"):
         UavSensors(UavSensorSpec(), np.random.default_rng(0), 0.0)

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from specfuse.predict.base import NotReadyError, SignalPredictor
+from specfuse.core.interfaces import SignalPredictor
+from specfuse.predict.base import NotReadyError
 from specfuse.predict.oscillator_kf import OscillatorBankKF, oscillator_transition, stationary_covariance
 from specfuse.predict.similarity import detect_period
 from specfuse.predict.spectral import dft_components, significant, welch_variance

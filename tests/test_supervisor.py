@@ -6,7 +6,7 @@ from dataclasses import replace
 import pytest
 
 from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 
 NOMINAL = SupervisorInputs(
     t_s=0.0,
@@ -152,9 +152,9 @@ def test_touchdown_holds_off_when_the_deck_will_not_be_square_to_the_thrust_at_c
 
 
 def test_bad_config_is_a_one_line_error():
-    with pytest.raises(InputError, match="tag_lost_s"):
+    with pytest.raises(ValueError, match="tag_lost_s"):
         SupervisorConfig(tag_lost_s=-1.0)
-    with pytest.raises(InputError, match="abort_error_slope"):
+    with pytest.raises(ValueError, match="abort_error_slope"):
         SupervisorConfig(abort_error_slope=-0.1)
     # A slope of 0 is one limit at every height, as before the taper.
     flat = Supervisor(SupervisorConfig(abort_error_slope=0.0))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from sklearn.metrics.pairwise import polynomial_kernel, rbf_kernel
 
+from specfuse.core.config import parse, to_dict
 from specfuse.control.svr import (
     PadVelocitySvr,
     SvrConfig,
@@ -17,7 +18,7 @@ from specfuse.control.svr import (
     training_set,
     velocity_correction,
 )
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 from specfuse.predict.base import NotReadyError
 from specfuse.world.build import build_world
 
@@ -249,9 +250,9 @@ def test_not_ready_until_enough_history():
         svr.predict(np.array([0.5]))
     with pytest.raises(NotReadyError):
         svr.retrain_now()
-    with pytest.raises(InputError, match="t_s"):
+    with pytest.raises(ValueError, match="t_s"):
         svr.observe(0.0, noisy[0])
-    with pytest.raises(InputError, match="pad_velocity_world"):
+    with pytest.raises(ValueError, match="pad_velocity_world"):
         svr.observe(10.0, np.array([np.nan, 0.0, 0.0]))
     svr.close()
 
@@ -288,15 +289,17 @@ def test_missed_cycles_are_interpolated():
     ],
 )
 def test_bad_config_names_the_field(field, value):
-    with pytest.raises(InputError, match=field) as info:
+    with pytest.raises(ValueError, match=field):
         replace(SvrConfig(), **{field: value})
+    with pytest.raises(InputError, match=field) as info:  # as a user's file or option reports it
+        parse(SvrConfig, {**to_dict(SvrConfig()), field: value}, source="svr")
     assert "\n" not in str(info.value)
 
 
 def test_bad_dt_or_too_short_history_names_the_field():
-    with pytest.raises(InputError, match="dt_s"):
+    with pytest.raises(ValueError, match="dt_s"):
         PadVelocitySvr(SvrConfig(), 0.0)
-    with pytest.raises(InputError, match="min_history_s"):
+    with pytest.raises(ValueError, match="min_history_s"):
         PadVelocitySvr(SvrConfig(min_history_s=1.5), DT)
 
 
@@ -337,5 +340,5 @@ def test_correction_is_tangential_and_matches_the_target(rng):
     ],
 )
 def test_correction_rejects_bad_inputs(args, field):
-    with pytest.raises(InputError, match=field):
+    with pytest.raises(ValueError, match=field):
         velocity_correction(*args)

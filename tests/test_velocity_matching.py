@@ -5,7 +5,7 @@ import pytest
 
 from specfuse.control.svr import SvrConfig
 from specfuse.control.velocity_matching import MatcherConfig, VelocityMatcher
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 
 DT = 0.02
 
@@ -74,5 +74,5 @@ def test_no_weight_before_enough_comparisons():
 
 
 def test_bad_settings_are_named():
-    with pytest.raises(InputError, match="skill_horizon_s"):
+    with pytest.raises(ValueError, match="skill_horizon_s"):
         MatcherConfig(skill_horizon_s=0.0)

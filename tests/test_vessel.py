@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from specfuse.conventions import GRAVITY_MPS2
+from specfuse.core.geometry import euler_to_matrix
+from specfuse.core.conventions import GRAVITY_MPS2
 from specfuse.world.rao import ParametricRao
-from specfuse.world.vessel import Vessel, euler_rates_to_body, rotation_matrix
+from specfuse.world.vessel import Vessel, euler_rates_to_body
 from specfuse.world.waves import WaveComponents, realise
 
 RAO = ParametricRao(5.5, 2.0, 1.6, 2.6, 1.7, 0.25, 0.08, 0.25)
@@ -48,7 +49,7 @@ def test_body_rates_match_rotation_derivative():
 
 
 def test_rotation_matrix_is_a_rotation_with_flu_signs():
-    r = rotation_matrix(np.array([0.2, 0.0, 0.0]), np.array([0.0, 0.2, 0.0]), np.array([0.0, 0.0, 0.2]))
+    r = euler_to_matrix(np.array([0.2, 0.0, 0.0]), np.array([0.0, 0.2, 0.0]), np.array([0.0, 0.0, 0.2]))
     np.testing.assert_allclose(np.einsum("nji,njk->nik", r, r), np.broadcast_to(np.eye(3), (3, 3, 3)), atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(r), 1.0)
     assert (r[0] @ np.array([0, -1.0, 0]))[2] < 0  # roll: starboard down
@@ -97,9 +98,9 @@ def test_rotation_matrix_is_zyx_and_broadcasts_a_scalar_heading():
         m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
         return m
 
-    rot = rotation_matrix(roll, pitch, yaw)
+    rot = euler_to_matrix(roll, pitch, yaw)
     assert rot.shape == (7, 3, 3)
     for k in range(7):
         expected = elementary(2, yaw) @ elementary(1, pitch[k]) @ elementary(0, roll[k])
         np.testing.assert_allclose(rot[k], expected, atol=1e-15)
-    assert rotation_matrix(0.1, 0.2, 0.3).shape == (3, 3)
+    assert euler_to_matrix(0.1, 0.2, 0.3).shape == (3, 3)

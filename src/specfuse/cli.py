@@ -17,7 +17,7 @@ from typer.exceptions import TyperException
 from rich.console import Console
 from rich.table import Table
 
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 from specfuse.scenario import load_scenario, preset_names
 
 app = typer.Typer(
@@ -27,6 +27,8 @@ app = typer.Typer(
 )
 scenario_app = typer.Typer(help="List and print scenario presets.")
 app.add_typer(scenario_app, name="scenario")
+stack_app = typer.Typer(help="Print the onboard stack's tuning.")
+app.add_typer(stack_app, name="stack")
 
 
 def _help_without_command(ctx: typer.Context) -> None:
@@ -38,6 +40,7 @@ def _help_without_command(ctx: typer.Context) -> None:
 
 app.callback(invoke_without_command=True)(_help_without_command)
 scenario_app.callback(invoke_without_command=True)(_help_without_command)
+stack_app.callback(invoke_without_command=True)(_help_without_command)
 
 ScenarioOpt = Annotated[str, typer.Option("--scenario", "-s", help="Preset name or path to a scenario YAML file.")]
 SeedOpt = Annotated[int, typer.Option(min=0, help="Random seed (same seed, same result).")]
@@ -103,7 +106,7 @@ def sea(
 
 def _predictability(spec) -> dict:
     """The optimal linear predictor's pad error at 1 s and 2 s (the floor under every method)."""
-    from specfuse.predict.bound import predictability_bound
+    from specfuse.evaluation.bound import predictability_bound
 
     bound = predictability_bound(spec, horizons_s=(1.0, 2.0))
     return {f"pad_bound_{h:g}s_cm": float(100.0 * e) for h, e in zip(bound.horizons_s, bound.pad_rmse_norm)}
@@ -159,7 +162,7 @@ def predict(
     angle_unit: Annotated[str, typer.Option(help="Unit of angle columns in --log: rad or deg.")] = "rad",
 ) -> None:
     """Forecast the deck's motion and score methods side by side (pad error, RMSE, calibration, timing)."""
-    from specfuse.predict.benchmark import parse_seeds, run_log, run_scenario
+    from specfuse.evaluation.benchmark import parse_seeds, run_log, run_scenario
     from specfuse.predict.methods import METHODS
 
     methods = list(METHODS) if method == "all" else [method]
@@ -168,7 +171,7 @@ def predict(
     if not 0 < horizon <= 3.0:
         raise InputError(f"--horizon {horizon:g} must be in (0, 3] s")
     if log is not None:
-        from specfuse.predict.logs import parse_map, read_log
+        from specfuse.evaluation.logs import parse_map, read_log
 
         run, info = read_log(str(log), time_col, parse_map(map_), angle_unit)
         span = float(np.nanmax(run.t) - np.nanmin(run.t))
@@ -219,25 +222,35 @@ def _prediction_table(result: dict) -> None:
         typer.echo(f"optimal linear predictor (all twelve deck channels) pad RMS error: {result['bound']['e_p_bound_cm']:.3g} cm")
 
 
-MethodOpt = Annotated[str, typer.Option(help="Deck predictor of the stack: specfuse, fft-kf, ar, persistence.")]
+MethodOpt = Annotated[Optional[str], typer.Option(
+    help="Deck predictor of the stack: specfuse, fft-kf, ar, persistence (default: the stack's, specfuse).")]
+StackOpt = Annotated[Optional[Path], typer.Option("--stack", help="Stack tuning YAML (any fields of `specfuse stack show`).")]
 
 
-def _trial_config(scenario: str, method: str, seed: int, max_time: float | None, gust: float, battery_soc: float,
-                  tag_loss: float, deck_list: float, planner: bool = True, svr: bool = True):  # fmt: skip
-    """A TrialConfig from CLI options (degrees converted here)."""
-    from specfuse.control.stack import StackConfig
+def _trial_config(scenario: str, method: str | None, seed: int, max_time: float | None, gust: float,
+                  battery_soc: float, tag_loss: float, deck_list: float, planner: bool | None = None,
+                  svr: bool | None = None, stack_file: Path | None = None):  # fmt: skip
+    """A TrialConfig from CLI options (degrees converted here); a bad value is one InputError line."""
+    import math
+
+    from specfuse.core.config import parse
     from specfuse.predict.methods import METHODS
     from specfuse.sim.faults import Faults
     from specfuse.sim.trial import TrialConfig
+    from specfuse.stack.config import StackConfig, load_stack_config
 
-    if method not in METHODS:
+    if method is not None and method not in METHODS:
         raise InputError(f"--method {method!r} is not one of {', '.join(METHODS)}")
     if max_time is not None and not max_time > 0:
         raise InputError(f"--max-time {max_time:g} must be positive")
-    faults = Faults(gust_peak_mps=gust, battery_soc=battery_soc, tag_loss_s=tag_loss, deck_list_rad=np.radians(deck_list))
-    stack = StackConfig(method=method, planner=planner, velocity_matching=svr)
+    faults = parse(Faults, source="fault options", gust_peak_mps=gust, battery_soc=battery_soc, tag_loss_s=tag_loss,
+                   deck_list_rad=math.radians(deck_list))  # fmt: skip
+    base = StackConfig() if stack_file is None else load_stack_config(stack_file)
+    chosen = {"method": method, "planner": planner, "velocity_matching": svr}
+    stack = replace(base, **{k: v for k, v in chosen.items() if v is not None})
     patience = {} if max_time is None else {"max_flight_s": max_time}
-    return TrialConfig(load_scenario(scenario), seed, stack, faults=faults, **patience)
+    return parse(TrialConfig, source="trial options", scenario=load_scenario(scenario), seed=seed, stack=stack,
+                 faults=faults, **patience)  # fmt: skip
 
 
 MaxTimeOpt = Annotated[Optional[float], typer.Option(
@@ -246,14 +259,17 @@ GustOpt = Annotated[float, typer.Option(help="Fault: a 1-cosine gust of this pea
 SocOpt = Annotated[float, typer.Option(help="Fault: battery state of charge at take-off (0-1].")]
 TagLossOpt = Annotated[float, typer.Option(help="Fault: the camera sees nothing for this long (s) from the descent.")]
 ListOpt = Annotated[float, typer.Option(help="Fault: the deck takes on this list (deg), ramped in from 3 s.")]
-PlannerOpt = Annotated[bool, typer.Option("--planner/--no-planner", help="Approach by HPO-RRT* (default) or a level straight line.")]
-SvrOpt = Annotated[bool, typer.Option("--svr/--no-svr", help="Velocity matching by the SVR in the final approach (default) or the forecast alone.")]
+PlannerOpt = Annotated[Optional[bool], typer.Option(
+    "--planner/--no-planner", help="Approach by HPO-RRT* (default) or a level straight line.", show_default=False)]
+SvrOpt = Annotated[Optional[bool], typer.Option(
+    "--svr/--no-svr", help="Velocity matching by the SVR in the final approach (default) or the forecast alone.",
+    show_default=False)]
 
 
 @app.command()
 def land(
     scenario: ScenarioOpt = "paper-sim",
-    method: MethodOpt = "specfuse",
+    method: MethodOpt = None,
     seed: SeedOpt = 1,
     as_json: JsonOpt = False,
     plot: PlotOpt = None,
@@ -262,13 +278,15 @@ def land(
     battery_soc: SocOpt = 1.0,
     tag_loss: TagLossOpt = 0.0,
     deck_list: ListOpt = 0.0,
-    planner: PlannerOpt = True,
-    svr: SvrOpt = True,
+    planner: PlannerOpt = None,
+    svr: SvrOpt = None,
+    stack: StackOpt = None,
 ) -> None:
     """Fly one landing trial in closed loop and report the touchdown, fail-safe events and timing."""
     from specfuse.sim.trial import run_trial
 
-    result = run_trial(_trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list, planner, svr))
+    config = _trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list, planner, svr, stack)
+    result = run_trial(config)
     if plot is not None:
         from specfuse.plots import plot_landing
 
@@ -282,34 +300,35 @@ def land(
     if row["velocity_matching"]:
         flat["svr_weight"] = row["velocity_matching"]["svr_weight"]
     flat["cycle_ms (median / p99)"] = f"{row['cycle_ms']['median']:.3g} / {row['cycle_ms']['p99']:.3g}"
-    _emit(flat, False, f"landing: {row['scenario']}, {method}, seed {seed}")
+    _emit(flat, False, f"landing: {row['scenario']}, {row['method']}, seed {seed}")
     for e in row["failsafe_events"]:
-        typer.echo(f"  {e['t_s'] - result.config.warmup_s:7.2f} s  {e['from']:>9} -> {e['to']:<9} {e['reason']}")
+        typer.echo(f"  {e['t_s'] - result.t_start_s:7.2f} s  {e['from']:>9} -> {e['to']:<9} {e['reason']}")
 
 
 @app.command()
 def campaign(
     scenario: ScenarioOpt = "paper-sim",
-    method: MethodOpt = "specfuse",
+    method: MethodOpt = None,
     seeds: Annotated[str, typer.Option(help="Seeds, e.g. 1-50 or 1,4,7.")] = "1-10",
     workers: Annotated[int, typer.Option(min=0, help="Processes (0: one per core).")] = 0,
     out: Annotated[Optional[Path], typer.Option(help="JSON-lines results file; seeds already in it are skipped.")] = None,
     as_json: JsonOpt = False,
     max_time: MaxTimeOpt = None,
-    planner: PlannerOpt = True,
-    svr: SvrOpt = True,
+    planner: PlannerOpt = None,
+    svr: SvrOpt = None,
+    stack: StackOpt = None,
 ) -> None:
     """Many seeded landing trials: a table per trial and the campaign's summary."""
-    from specfuse.predict.benchmark import parse_seeds
+    from specfuse.evaluation.benchmark import parse_seeds
     from specfuse.sim.campaign import run_campaign, summarise
 
     try:
         seed_list = parse_seeds(seeds)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0, planner, svr)
+    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0, planner, svr, stack)
     rows = run_campaign(base, seed_list, workers or None, out)
-    summary = {"scenario": base.scenario.name, "method": method, **summarise(rows)}
+    summary = {"scenario": base.scenario.name, "method": base.stack.method, **summarise(rows)}
     if as_json:
         typer.echo(json.dumps({"summary": summary, "trials": rows}, indent=2))
         return
@@ -346,7 +365,7 @@ def bench(
 
     if not flight > 0:
         raise InputError(f"--flight {flight:g} must be positive")
-    config = replace(_trial_config(scenario, "specfuse", seed, flight, 0.0, 1.0, 0.0, 0.0), realtime=True)
+    config = replace(_trial_config(scenario, None, seed, flight, 0.0, 1.0, 0.0, 0.0), realtime=True)
     result = {"scenario": config.scenario.name, "seed": seed, **onboard_timing(config)}
     if as_json:
         typer.echo(json.dumps(result, indent=2))
@@ -369,10 +388,10 @@ def demo(
     """The main job on the embedded defaults: a short landing campaign on paper-sim, with figures."""
     out.mkdir(parents=True, exist_ok=True)
     sea(scenario="paper-sim", duration=300.0, seed=1, as_json=False, plot=out / "sea.png", export=None)
-    campaign(scenario="paper-sim", method="specfuse", seeds=seeds, workers=0, out=None, as_json=False, max_time=None,
-             planner=True, svr=True)  # fmt: skip
-    land(scenario="paper-sim", method="specfuse", seed=5, as_json=False, plot=out / "landing.png", max_time=None,
-         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=True, svr=True)  # fmt: skip
+    campaign(scenario="paper-sim", method=None, seeds=seeds, workers=0, out=None, as_json=False, max_time=None,
+             planner=None, svr=None, stack=None)  # fmt: skip
+    land(scenario="paper-sim", method=None, seed=5, as_json=False, plot=out / "landing.png", max_time=None,
+         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=None, svr=None, stack=None)  # fmt: skip
     typer.echo(f"figures written to {out / 'sea.png'} and {out / 'landing.png'}")
 
 
@@ -387,6 +406,14 @@ def scenario_list() -> None:
 def scenario_show(name: Annotated[str, typer.Argument(help="Preset name or YAML path.")]) -> None:
     """Print a preset as YAML (all fields, defaults included) to copy, edit and pass back."""
     typer.echo(load_scenario(name).to_yaml(), nl=False)
+
+
+@stack_app.command("show")
+def stack_show(path: Annotated[Optional[Path], typer.Argument(help="A stack YAML to validate and print in full.")] = None) -> None:
+    """Print the stack's tuning as YAML (every field; the defaults, or a file's values over them) to edit and pass to --stack."""
+    from specfuse.stack.config import StackConfig, load_stack_config
+
+    typer.echo((StackConfig() if path is None else load_stack_config(path)).to_yaml(), nl=False)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from specfuse.conventions import DOF_NAMES
+from specfuse.core.conventions import DOF_NAMES
 from specfuse.world.records import SeaRecord, WindRecord, welch_psd
 from specfuse.world.spectrum import jonswap
 from specfuse.world.wind import dryden_psd
@@ -82,7 +82,7 @@ def plot_wind(record: WindRecord, path: str | Path, window_s: float = 300.0) -> 
 def plot_prediction(scores: dict, bound: dict | None, path: str | Path, window_s: float = 60.0) -> None:
     """Pad height: truth against the first method's forecast with its 1-sigma band (first run);
     RMSE of heave against horizon for every method, over the bound when there is one."""
-    from specfuse.predict.evaluate import HORIZONS_S
+    from specfuse.evaluation.scoring import HORIZONS_S
 
     plt = _pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(10, 8), constrained_layout=True)
@@ -126,7 +126,7 @@ def plot_landing(result, path: str | Path) -> None:
     if result.touchdown is not None:
         ax.scatter(*log.uav_m[-1], color="k", s=20, label="touchdown")
     ax.set(xlabel="east (m)", ylabel="north (m)", zlabel="up (m)")
-    ax.set_title(f"{result.config.scenario.name}, {result.config.stack.method}, seed {result.config.seed}: {result.outcome}")
+    ax.set_title(f"{result.scenario}, {result.method}, seed {result.seed}: {result.outcome.value}")
     ax.legend(loc="upper left")
     ax = fig.add_subplot(2, 1, 2)
     t = log.t_s - log.t_s[0]

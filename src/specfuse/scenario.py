@@ -2,31 +2,36 @@
 
 A scenario is a YAML file (see docs/scenarios.md) loaded into frozen pydantic models.
 Angles are given in degrees and rates in Hz here, at the edge, and converted to SI by
-the code that builds the world. Any invalid value raises :class:`~specfuse.errors.InputError`
+the code that builds the world. Any invalid value raises :class:`~specfuse.core.errors.InputError`
 with one line naming the field and the value.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from specfuse.errors import InputError
+from specfuse.core.config import CONFIG_RULES, Fraction, NonNegative, Positive, describe_error
+from specfuse.core.errors import InputError
+from specfuse.core.params import DeckSensorModel
+
+__all__ = [
+    "DeckImuSpec", "GustSpec", "ParametricRaoSpec", "Scenario", "VesselSpec", "WaveSpec", "WindSpec", "load_scenario",
+    "parse_scenario", "preset_names",
+]  # fmt: skip
 
 PRESET_DIR = Path(__file__).parent / "scenarios"
 
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
-Fraction = Annotated[float, Field(ge=0, le=1)]
 DampingRatio = Annotated[float, Field(gt=0, lt=1)]
 Vector3 = tuple[float, float, float]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(**{k: v for k, v in CONFIG_RULES.items() if k != "arbitrary_types_allowed"}, frozen=True)
 
 
 class WaveSpec(_Model):
@@ -112,6 +117,17 @@ class DeckImuSpec(_Model):
     outlier_prob: Fraction = 0.0
     outlier_sigma: Positive = 10.0
 
+    def sensor_model(self) -> DeckSensorModel:
+        """What the flight software is told of this sensor: its rate and white-noise levels, in SI."""
+        return DeckSensorModel(
+            rate_hz=self.rate_hz,
+            attitude_noise_rad=math.radians(self.attitude_noise_deg),
+            gyro_noise_radps=math.radians(self.gyro_noise_dps),
+            accel_noise_mps2=self.accel_noise_mps2,
+            gnss_noise_m=self.gnss_noise_m,
+            gnss_vertical_noise_m=self.gnss_vertical_noise_m,
+        )
+
 
 class Scenario(_Model):
     """One simulated world: waves, vessel, wind and the deck sensors."""
@@ -167,24 +183,7 @@ def parse_scenario(raw: dict, source: str = "scenario") -> Scenario:
     try:
         return Scenario.model_validate(raw)
     except ValidationError as exc:
-        raise InputError(f"{source}: {_first_error(exc)}") from None
-
-
-def _first_error(exc: ValidationError) -> str:
-    errors = exc.errors()
-    err = errors[0]
-    loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
-    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-    if err["type"] == "extra_forbidden":
-        return f"unknown field {loc!r}{more}"
-    if err["type"] == "missing":
-        return f"missing field {loc!r}{more}"
-    return f"{loc} = {err.get('input')!r}: {err['msg'].lower()}{more}"
-
-
-def _is_union_tag(part: object) -> bool:
-    """pydantic inserts the union member's type name into error locations; drop it."""
-    return isinstance(part, str) and ("[" in part or part in ("float", "tuple", "none", "constrained-float"))
+        raise InputError(f"{source}: {describe_error(exc)}") from None
 
 
 def _natural_key(name: str) -> tuple:

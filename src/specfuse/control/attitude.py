@@ -1,6 +1,6 @@
 """Geometric attitude controller on SO(3) (Lee, Leok, McClamroch 2010): desired acceleration and yaw to motor thrusts.
 
-Frames and units follow :mod:`specfuse.conventions` (world ENU, body FLU, quaternion ``(w, x, y, z)``
+Frames and units follow :mod:`specfuse.core.conventions` (world ENU, body FLU, quaternion ``(w, x, y, z)``
 body to world, SI).
 
 Force and attitude
@@ -34,12 +34,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field
 
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import InputError
-from specfuse.vehicle.quadrotor import Quadrotor
+from specfuse.core.config import NonNegative, Positive, config
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.geometry import matrix_to_quat, quat_elements
+from specfuse.core.params import VehicleModel
+
+__all__ = ["AttitudeCommand", "AttitudeGains", "GeometricController"]
 
 
 def _triple(values: tuple[float, ...] | np.ndarray) -> tuple[float, float, float]:
@@ -48,7 +53,7 @@ def _triple(values: tuple[float, ...] | np.ndarray) -> tuple[float, float, float
     return x, y, z
 
 
-@dataclass(frozen=True)
+@config
 class AttitudeGains:
     """Gains of :class:`GeometricController`, per body axis ``(roll, pitch, yaw)``.
 
@@ -77,22 +82,11 @@ class AttitudeGains:
         Command period the gains were placed for and the motor model steps by, s.
     """
 
-    k_attitude: tuple[float, float, float] = (2.68, 2.68, 1.127)
-    k_rate: tuple[float, float, float] = (0.375, 0.375, 0.282)
-    k_moment: tuple[float, float, float] = (0.973, 0.973, 0.474)
-    max_tilt_rad: float = math.radians(45.0)
-    period_s: float = 0.02
-
-    def __post_init__(self) -> None:
-        for name in ("k_attitude", "k_rate", "k_moment"):
-            value = getattr(self, name)
-            arr = np.asarray(value, dtype=float) if np.ndim(value) == 1 else None
-            if arr is None or arr.shape != (3,) or not (np.isfinite(arr).all() and (arr >= 0.0).all()):
-                raise InputError(f"attitude: {name}={value!r} is invalid; it must be three finite values >= 0")
-        if not (isinstance(self.max_tilt_rad, (int, float)) and 0.0 < self.max_tilt_rad < 0.5 * math.pi):
-            raise InputError(f"attitude: max_tilt_rad={self.max_tilt_rad!r} is invalid; it must be in (0, pi/2)")
-        if not (isinstance(self.period_s, (int, float)) and math.isfinite(self.period_s) and self.period_s > 0.0):
-            raise InputError(f"attitude: period_s={self.period_s!r} is invalid; it must be finite and > 0")
+    k_attitude: tuple[NonNegative, NonNegative, NonNegative] = (2.68, 2.68, 1.127)
+    k_rate: tuple[NonNegative, NonNegative, NonNegative] = (0.375, 0.375, 0.282)
+    k_moment: tuple[NonNegative, NonNegative, NonNegative] = (0.973, 0.973, 0.474)
+    max_tilt_rad: Annotated[float, Field(gt=0, lt=0.5 * math.pi)] = math.radians(45.0)
+    period_s: Positive = 0.02
 
 
 @dataclass(frozen=True)
@@ -123,15 +117,15 @@ _ZERO3 = np.zeros(3)
 
 
 class GeometricController:
-    """SO(3) attitude controller and prioritising mixer for one :class:`~specfuse.vehicle.quadrotor.Quadrotor`.
+    """SO(3) attitude controller and prioritising mixer for one vehicle (:class:`~specfuse.core.params.VehicleModel`).
 
     Stateful only through its model of the motor thrusts (see the module docstring): call
     :meth:`command` once per ``gains.period_s``, or pass measured thrusts, and :meth:`reset` when
     the vehicle's motors are set by something else.
     """
 
-    def __init__(self, quad: Quadrotor, gains: AttitudeGains = AttitudeGains()) -> None:
-        p = quad.params
+    def __init__(self, vehicle: VehicleModel, gains: AttitudeGains = AttitudeGains()) -> None:
+        p = vehicle
         self._mass = p.mass_kg
         self._inertia = _triple(p.inertia_kgm2)
         self._tmax = p.thrust_max_n
@@ -140,13 +134,13 @@ class GeometricController:
         self._kw = _triple(gains.k_rate)
         self._km = _triple(gains.k_moment)
         self._tan_tilt = math.tan(gains.max_tilt_rad)
-        alloc = quad.allocation_matrix()
+        alloc = p.allocation_matrix()
         self._moment_rows = alloc[1:].tolist()  # thrusts -> (roll, pitch, yaw) N m
         inv = np.linalg.inv(alloc)
         self._cf = float(np.mean(inv[:, 0]))  # collective share of each motor (1/4 for an X frame)
         self._cx, self._cy, self._cz = inv[:, 1].tolist(), inv[:, 2].tolist(), inv[:, 3].tolist()
         self._lag = math.exp(-gains.period_s / p.motor_time_constant_s)
-        self._hover = quad.hover_thrust_n
+        self._hover = p.hover_thrust_n
         self._thrust_model = [self._hover] * 4
 
     @property
@@ -237,9 +231,7 @@ class GeometricController:
         b1x, b1y, b1z = b2y * dz - b2z * dy, b2z * dx - b2x * dz, b2x * dy - b2y * dx
 
         # Current attitude R (columns are the body axes in the world).
-        r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-        r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-        r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_elements(qw, qx, qy, qz)
         # E = R_des^T R: E_ij = (column i of R_des) . (column j of R).
         e01 = b1x * r01 + b1y * r11 + b1z * r21
         e02 = b1x * r02 + b1y * r12 + b1z * r22
@@ -267,8 +259,8 @@ class GeometricController:
         saturated = saturated or clipped
         lag = self._lag
         self._thrust_model = [c + (t - c) * lag for c, t in zip(thrusts, thrust_now)]
-        quat_des = _quaternion_from_columns(b1x, b1y, b1z, b2x, b2y, b2z, dx, dy, dz)
-        return AttitudeCommand(np.array(thrusts), sum(thrusts), np.array(quat_des), saturated)
+        quat_des = matrix_to_quat(np.array([[b1x, b2x, dx], [b1y, b2y, dy], [b1z, b2z, dz]]))
+        return AttitudeCommand(np.array(thrusts), sum(thrusts), quat_des, saturated)
 
     def _mix(self, collective: float, mx: float, my: float, mz: float) -> tuple[list[float], bool]:
         """Motor thrusts for the wrench, keeping roll/pitch, then collective, then yaw; and whether roll/pitch or collective was cut."""
@@ -297,25 +289,3 @@ class GeometricController:
         beta = max(beta, 0.0)  # yaw gives way first; a cut yaw moment is not a loss of control
         return [min(max(b + beta * y, 0.0), tmax) for b, y in zip(base, yaw)], clipped
 
-
-def _quaternion_from_columns(
-    b1x: float, b1y: float, b1z: float, b2x: float, b2y: float, b2z: float, b3x: float, b3y: float, b3z: float
-) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(w, x, y, z)``, ``w >= 0``, of the rotation whose columns are ``b1, b2, b3`` (Shepperd)."""
-    r00, r10, r20, r01, r11, r21, r02, r12, r22 = b1x, b1y, b1z, b2x, b2y, b2z, b3x, b3y, b3z
-    tr = r00 + r11 + r22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
-    elif r00 > r11 and r00 > r22:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
-    elif r11 > r22:
-        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    return w, x, y, z

@@ -47,12 +47,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from specfuse.control.supervisor import Phase
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import require_positive_fields
-from specfuse.numerics import uniform_gradient
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.config import Positive, config
+from specfuse.core.numerics import uniform_gradient
 
 
-@dataclass(frozen=True)
+@config
 class GuidanceConfig:
     """Heights (CG above the pad surface, m), speeds (m/s) and calm-window thresholds.
 
@@ -63,31 +63,28 @@ class GuidanceConfig:
     contact checks looked at the deck 0.085 s before the contact (``docs/landing.md``).
     """
 
-    hold_height_m: float = 1.5
-    final_height_m: float = 0.50
-    hover_height_m: float = 2.0
-    wave_off_height_m: float = 3.5
-    approach_speed_mps: float = 2.0
-    approach_accel_mps2: float = 0.8
-    descent_speed_mps: float = 0.5
-    touchdown_speed_mps: float = 0.6
-    climb_speed_mps: float = 1.5
-    touchdown_overshoot_m: float = 0.10
-    blend_time_s: float = 1.5
-    deck_margin_m: float = 0.15
-    calm_mismatch_rad: float = math.radians(10.0)
-    calm_accel_mps2: float = 2.0
-    calm_lookahead_s: float = 0.35
-    timing_p_conf: float = 0.9
-    align_clearance_m: float = 0.12
-    align_angle_rad: float = math.radians(6.0)
-    align_start_angle_rad: float = math.radians(10.0)
-    contact_lag_s: float = 0.145
-    hold_tolerance_m: float = 0.3
-    final_tolerance_m: float = 0.04
-
-    def __post_init__(self) -> None:
-        require_positive_fields(self, "guidance")
+    hold_height_m: Positive = 1.5
+    final_height_m: Positive = 0.50
+    hover_height_m: Positive = 2.0
+    wave_off_height_m: Positive = 3.5
+    approach_speed_mps: Positive = 2.0
+    approach_accel_mps2: Positive = 0.8
+    descent_speed_mps: Positive = 0.5
+    touchdown_speed_mps: Positive = 0.6
+    climb_speed_mps: Positive = 1.5
+    touchdown_overshoot_m: Positive = 0.10
+    blend_time_s: Positive = 1.5
+    deck_margin_m: Positive = 0.15
+    calm_mismatch_rad: Positive = math.radians(10.0)
+    calm_accel_mps2: Positive = 2.0
+    calm_lookahead_s: Positive = 0.35
+    timing_p_conf: Positive = 0.9
+    align_clearance_m: Positive = 0.12
+    align_angle_rad: Positive = math.radians(6.0)
+    align_start_angle_rad: Positive = math.radians(10.0)
+    contact_lag_s: Positive = 0.145
+    hold_tolerance_m: Positive = 0.3
+    final_tolerance_m: Positive = 0.04
 
 
 @dataclass(frozen=True)
@@ -176,7 +173,7 @@ class Guidance:
     def _targets(self, phase: Phase) -> tuple[float, float, float]:
         """(height target m, height speed m/s, blend target) for a phase."""
         c = self.config
-        if phase is Phase.APPROACH:
+        if phase in (Phase.APPROACH, Phase.HOLD):  # a hold flies the planner's braking trajectory instead
             return self._start_height, c.approach_speed_mps, 0.0
         if phase is Phase.TRACK:
             return c.hold_height_m, c.climb_speed_mps, 0.0
@@ -204,7 +201,7 @@ class Guidance:
         h_target, h_speed, b_target = self._targets(phase)
         if h_target > self._height:
             h_speed = max(h_speed, c.climb_speed_mps)  # a hold-off climbs away from a rising deck at full speed
-        v_max = c.approach_speed_mps if phase is Phase.APPROACH else c.climb_speed_mps
+        v_max = c.approach_speed_mps if phase in (Phase.APPROACH, Phase.HOLD) else c.climb_speed_mps
         # Advance the carried state to now, then extrapolate it along the horizon by the same rule;
         # the horizontal offset follows a trapezoidal speed profile (approach_accel_mps2, v_max).
         a = c.approach_accel_mps2

@@ -47,13 +47,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import osqp
 import scipy.linalg
 import scipy.sparse as sp
+from pydantic import Field, StrictBool
 
-from specfuse.errors import InputError
+from specfuse.core.config import NonNegative, NonNegativeInt, Positive, PositiveInt, config
+
+__all__ = ["MpcConfig", "MpcSolution", "TrackingMpc", "double_integrator", "terminal_weight"]
+
+NonPositive = Annotated[float, Field(le=0)]
 
 NX = 6
 """State size ``[p, v]``."""
@@ -75,7 +81,7 @@ _RHO = 0.1
 """OSQP's initial ADMM step size (its default), restored by :meth:`TrackingMpc.reset`."""
 
 
-@dataclass(frozen=True)
+@config
 class MpcConfig:
     """Horizon, weights, limits and solver settings of :class:`TrackingMpc`.
 
@@ -129,66 +135,30 @@ class MpcConfig:
         shifts the previous plan by this much. None means ``dt_s``.
     """
 
-    dt_s: float = 0.05
-    horizon: int = 30
-    q_position: tuple[float, float, float] = (20.0, 20.0, 40.0)
-    q_velocity: tuple[float, float, float] = (2.0, 2.0, 3.0)
-    r_increment: tuple[float, float, float] = (2.0, 2.0, 1.5)
-    r_input: float = 0.05
-    terminal_from_riccati: bool = True
-    accel_min_mps2: tuple[float, float, float] = (-6.0, -6.0, -4.0)
-    accel_max_mps2: tuple[float, float, float] = (6.0, 6.0, 6.0)
-    accel_step_max_mps2: tuple[float, float, float] = (1.0, 1.0, 1.5)
-    speed_max_mps: tuple[float, float, float] = (8.0, 8.0, 3.0)
-    slack_penalty: float = 1e3
-    eps_abs: float = 1e-4
-    eps_rel: float = 1e-4
-    max_iter: int = 4000
-    check_termination: int = 10
-    solve_period_s: float | None = None
+    dt_s: Positive = 0.05
+    horizon: Annotated[int, Field(ge=2)] = 30
+    q_position: tuple[Positive, Positive, Positive] = (1000.0, 1000.0, 400.0)
+    q_velocity: tuple[NonNegative, NonNegative, NonNegative] = (2.0, 2.0, 3.0)
+    r_increment: tuple[Positive, Positive, Positive] = (0.5, 0.5, 0.5)
+    r_input: NonNegative = 0.05
+    terminal_from_riccati: StrictBool = True
+    accel_min_mps2: tuple[NonPositive, NonPositive, NonPositive] = (-4.0, -4.0, -3.0)
+    accel_max_mps2: tuple[float, float, float] = (4.0, 4.0, 6.0)
+    accel_step_max_mps2: tuple[Positive, Positive, Positive] = (1.0, 1.0, 1.5)
+    speed_max_mps: tuple[Positive, Positive, Positive] = (8.0, 8.0, 3.0)
+    slack_penalty: Positive = 1e3
+    eps_abs: Positive = 1e-4
+    eps_rel: NonNegative = 1e-4
+    max_iter: PositiveInt = 4000
+    check_termination: NonNegativeInt = 10
+    solve_period_s: Positive | None = 0.02
 
     def __post_init__(self) -> None:
-        def bad(name: str, rule: str) -> InputError:
-            return InputError(f"mpc: {name}={getattr(self, name)!r} is invalid; it must be {rule}")
-
-
-        def triple(name: str, ok, rule: str) -> np.ndarray:
-            value = getattr(self, name)
-            arr = np.asarray(value, dtype=float) if np.ndim(value) == 1 else None
-            if arr is None or arr.shape != (3,) or not (np.all(np.isfinite(arr)) and np.all(ok(arr))):
-                raise bad(name, f"three finite values (x, y, z), each {rule}")
-            return arr
-
-        def scalar(name: str, ok, rule: str) -> None:
-            value = getattr(self, name)
-            number = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if not (number and math.isfinite(value) and ok(value)):
-                raise bad(name, rule)
-
-        def integer(name: str, low: int) -> None:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise bad(name, f"an integer >= {low}")
-
-        scalar("dt_s", lambda a: a > 0.0, "finite and > 0")
-        integer("horizon", 2)
-        triple("q_position", lambda a: a > 0.0, "> 0")
-        triple("q_velocity", lambda a: a >= 0.0, ">= 0")
-        triple("r_increment", lambda a: a > 0.0, "> 0")
-        scalar("r_input", lambda a: a >= 0.0, "finite and >= 0")
-        if not isinstance(self.terminal_from_riccati, bool):
-            raise bad("terminal_from_riccati", "True or False")
-        lo = triple("accel_min_mps2", lambda a: a <= 0.0, "<= 0")
-        triple("accel_max_mps2", lambda a: a > lo, "> accel_min_mps2")
-        triple("accel_step_max_mps2", lambda a: a > 0.0, "> 0")
-        triple("speed_max_mps", lambda a: a > 0.0, "> 0")
-        scalar("slack_penalty", lambda a: a > 0.0, "finite and > 0")
-        scalar("eps_abs", lambda a: a > 0.0, "finite and > 0")
-        scalar("eps_rel", lambda a: a >= 0.0, "finite and >= 0")
-        integer("max_iter", 1)
-        integer("check_termination", 0)
-        if self.solve_period_s is not None:
-            scalar("solve_period_s", lambda a: 0.0 < a <= self.dt_s, "None or in (0, dt_s]")
+        if any(hi <= lo for lo, hi in zip(self.accel_min_mps2, self.accel_max_mps2)):
+            raise ValueError(f"accel_max_mps2={self.accel_max_mps2!r} is invalid; it must be > "
+                             f"accel_min_mps2={self.accel_min_mps2!r} on every axis")  # fmt: skip
+        if self.solve_period_s is not None and self.solve_period_s > self.dt_s:
+            raise ValueError(f"solve_period_s={self.solve_period_s!r} is invalid; it must be None or in (0, dt_s]")
 
     @property
     def period_s(self) -> float:
@@ -270,7 +240,7 @@ class TrackingMpc:
 
     def __init__(self, config: MpcConfig) -> None:
         if not isinstance(config, MpcConfig):
-            raise InputError(f"mpc: config={config!r} is invalid; it must be an MpcConfig")
+            raise TypeError(f"mpc: config={config!r} is invalid; it must be an MpcConfig")
         self._cfg = cfg = config
         n = self._n = config.horizon
         self._shift = config.period_s / config.dt_s

@@ -2,6 +2,7 @@
 
 Phases
     ``approach``  fly from the start to the hold point above the pad;
+    ``hold``      stop where the UAV is and wait: the planner has no verified path;
     ``track``     hold above the pad, matching its horizontal motion, until everything is ready;
     ``descend``   lower to the final height above the moving pad, following its heave;
     ``touchdown`` the committed final descent, timed for a calm deck;
@@ -23,7 +24,9 @@ Rules, checked every cycle in this order (the first that fires wins):
    thrust saturated for ``saturation_s``.
 5. ``wave_off`` lasts at least ``wave_off_hold_s`` and until its cause has cleared for
    ``recover_s``; then ``track`` again, up to ``max_wave_offs`` times, after which ``hover`` for good.
-6. Progress: ``approach`` -> ``track`` at the hold point; ``track`` -> ``descend`` when the tag
+6. The planner: ``approach`` -> ``hold`` when it finds no verified path (it then offers only a
+   braking trajectory); ``hold`` -> ``approach`` once it has one again.
+7. Progress: ``approach`` -> ``track`` at the hold point; ``track`` -> ``descend`` when the tag
    is fresh, confidence is high and the horizontal tracking error has stayed small for
    ``settle_s``; ``descend`` -> ``touchdown`` at the final height with a small error and the
    guidance reporting a calm window; ``touchdown`` -> ``descend`` (hold off), while still above
@@ -42,14 +45,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Annotated
 
-from specfuse.errors import InputError, require_positive_fields
+from pydantic import Field
+
+from specfuse.core.config import NonNegative, Positive, PositiveInt, config
+
+__all__ = ["Phase", "PhaseChange", "Rule", "Supervisor", "SupervisorConfig", "SupervisorInputs"]
 
 
 class Phase(str, Enum):
     """Named flight phases (string values appear in logs and JSON)."""
 
     APPROACH = "approach"
+    HOLD = "hold"
     TRACK = "track"
     DESCEND = "descend"
     TOUCHDOWN = "touchdown"
@@ -58,11 +67,26 @@ class Phase(str, Enum):
     LANDED = "landed"
 
 
+class Rule(str, Enum):
+    """Which rule made a phase change (the module docstring's list), for logs and failure forensics."""
+
+    LANDED = "landed"
+    BATTERY = "battery"
+    CONFIDENCE = "confidence"
+    WAVE_OFF = "wave_off"
+    RECOVERED = "recovered"
+    RETRY = "retry"
+    GAVE_UP = "gave_up"
+    PLANNER = "planner"
+    PROGRESS = "progress"
+    HOLD_OFF = "hold_off"
+
+
 _LANDING_PHASES = (Phase.TRACK, Phase.DESCEND, Phase.TOUCHDOWN)
 _CLOSE_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
 
 
-@dataclass(frozen=True)
+@config
 class SupervisorConfig:
     """Thresholds of the fail-safe rules (SI; angles in rad).
 
@@ -76,31 +100,23 @@ class SupervisorConfig:
     timed out (16, 21, 44) came in the first 0.1 s of the descent, 35-41 cm up, at 3.0-4.1 cm.
     """
 
-    battery_min_v: float = 21.0
-    p_conf_min: float = 0.80
-    inclination_max_rad: float = math.radians(35.0)
-    tag_lost_s: float = 1.0
-    saturation_s: float = 0.5
-    recover_s: float = 2.0
-    wave_off_hold_s: float = 3.0
-    max_wave_offs: int = 3
-    settle_s: float = 1.0
-    track_error_m: float = 0.08
-    final_error_m: float = 0.035
-    final_settle_s: float = 0.3
-    abort_error_m: float = 0.03
-    abort_error_slope: float = 1.0 / 30.0
-    commit_clearance_m: float = 0.06
-    abort_mismatch_rad: float = math.radians(12.0)
-    tag_fresh_s: float = 0.3
-
-    def __post_init__(self) -> None:
-        require_positive_fields(self, "supervisor", tuple(n for n in vars(self) if n != "abort_error_slope"))
-        if not (math.isfinite(self.abort_error_slope) and self.abort_error_slope >= 0.0):
-            raise InputError(f"supervisor: abort_error_slope={self.abort_error_slope!r} is invalid; "
-                             "it must be >= 0 (0: one limit at every height)")
-        if self.p_conf_min >= 1.0:
-            raise InputError(f"supervisor: p_conf_min={self.p_conf_min!r} is invalid; it must be < 1")
+    battery_min_v: Positive = 21.0
+    p_conf_min: Annotated[float, Field(gt=0, lt=1)] = 0.80
+    inclination_max_rad: Positive = math.radians(35.0)
+    tag_lost_s: Positive = 1.0
+    saturation_s: Positive = 0.5
+    recover_s: Positive = 2.0
+    wave_off_hold_s: Positive = 3.0
+    max_wave_offs: PositiveInt = 3
+    settle_s: Positive = 1.0
+    track_error_m: Positive = 0.08
+    final_error_m: Positive = 0.035
+    final_settle_s: Positive = 0.3
+    abort_error_m: Positive = 0.03
+    abort_error_slope: NonNegative = 1.0 / 30.0
+    commit_clearance_m: Positive = 0.06
+    abort_mismatch_rad: Positive = math.radians(12.0)
+    tag_fresh_s: Positive = 0.3
 
 
 @dataclass(frozen=True)
@@ -120,6 +136,7 @@ class SupervisorInputs:
     calm_window: bool
     clearance_m: float
     contact_mismatch_rad: float = 0.0
+    planner_hold: bool = False
 
 
 @dataclass(frozen=True)
@@ -130,6 +147,7 @@ class PhaseChange:
     from_phase: Phase
     to_phase: Phase
     reason: str
+    rule: Rule
 
     def to_dict(self) -> dict:
         return {"t_s": round(self.t_s, 3), "from": self.from_phase.value, "to": self.to_phase.value, "reason": self.reason}
@@ -150,8 +168,8 @@ class Supervisor:
     _wave_off_cause: str = ""
     _gave_up: bool = False
 
-    def _go(self, t: float, phase: Phase, reason: str) -> None:
-        self.events.append(PhaseChange(t, self.phase, phase, reason))
+    def _go(self, t: float, phase: Phase, reason: str, rule: Rule) -> None:
+        self.events.append(PhaseChange(t, self.phase, phase, reason, rule))
         self.phase = phase
         self._since = t
         self._good_since = None
@@ -167,7 +185,7 @@ class Supervisor:
 
     def land(self, t_s: float, reason: str) -> None:
         """The landing gear met the deck (the plant tells; nothing else leaves a terminal state)."""
-        self._go(t_s, Phase.LANDED, reason)
+        self._go(t_s, Phase.LANDED, reason, Rule.LANDED)
 
     def step(self, x: SupervisorInputs) -> Phase:
         """Apply the rules (module docstring) to this cycle's inputs; return the phase to fly."""
@@ -185,52 +203,59 @@ class Supervisor:
         if self._battery_failed or x.battery_v < c.battery_min_v:
             if not self._battery_failed:
                 self._battery_failed = True
-                self._go(t, Phase.HOVER, f"battery {x.battery_v:.2f} V < {c.battery_min_v:.2f} V")
+                self._go(t, Phase.HOVER, f"battery {x.battery_v:.2f} V < {c.battery_min_v:.2f} V", Rule.BATTERY)
             return self.phase
         if x.p_conf < c.p_conf_min and self.phase is not Phase.HOVER:
-            self._go(t, Phase.HOVER, f"p_conf {x.p_conf:.2f} < {c.p_conf_min:.2f}")
+            self._go(t, Phase.HOVER, f"p_conf {x.p_conf:.2f} < {c.p_conf_min:.2f}", Rule.CONFIDENCE)
             return self.phase
 
         cause = self._wave_off_reason(x, saturated)
         if self.phase in _LANDING_PHASES and cause:
             self.wave_offs += 1
             self._wave_off_cause = cause
-            self._go(t, Phase.WAVE_OFF, cause)
+            self._go(t, Phase.WAVE_OFF, cause, Rule.WAVE_OFF)
             return self.phase
 
         if self.phase is Phase.HOVER:
             if self._gave_up:
                 return self.phase
             if self._held(t, x.p_conf >= c.p_conf_min, c.recover_s):
-                self._go(t, Phase.TRACK, f"p_conf {x.p_conf:.2f} >= {c.p_conf_min:.2f} for {c.recover_s:g} s")
+                self._go(t, Phase.TRACK, f"p_conf {x.p_conf:.2f} >= {c.p_conf_min:.2f} for {c.recover_s:g} s", Rule.RECOVERED)
         elif self.phase is Phase.WAVE_OFF:
             clear = not self._wave_off_reason(x, saturated, ignore_tag=True) and x.p_conf >= c.p_conf_min
             if self._held(t, clear, c.recover_s) and t - self._since >= c.wave_off_hold_s:
                 if self.wave_offs >= c.max_wave_offs:
                     self._gave_up = True
-                    self._go(t, Phase.HOVER, f"{self.wave_offs} wave-offs: holding (last: {self._wave_off_cause})")
+                    self._go(t, Phase.HOVER, f"{self.wave_offs} wave-offs: holding (last: {self._wave_off_cause})", Rule.GAVE_UP)
                 else:
-                    self._go(t, Phase.TRACK, f"retry {self.wave_offs}: {self._wave_off_cause} cleared")
+                    self._go(t, Phase.TRACK, f"retry {self.wave_offs}: {self._wave_off_cause} cleared", Rule.RETRY)
         elif self.phase is Phase.APPROACH:
-            if x.at_hold_point:
-                self._go(t, Phase.TRACK, "at the hold point above the pad")
+            if x.planner_hold:
+                self._go(t, Phase.HOLD, "planner: no verified path, holding position", Rule.PLANNER)
+            elif x.at_hold_point:
+                self._go(t, Phase.TRACK, "at the hold point above the pad", Rule.PROGRESS)
+        elif self.phase is Phase.HOLD:
+            if not x.planner_hold:
+                self._go(t, Phase.APPROACH, "planner: a verified path again", Rule.PLANNER)
         elif self.phase is Phase.TRACK:
             ready = x.tag_age_s <= c.tag_fresh_s and x.horizontal_error_m <= c.track_error_m
             if self._held(t, ready, c.settle_s):
-                self._go(t, Phase.DESCEND, f"tracking within {c.track_error_m * 100:.0f} cm for {c.settle_s:g} s")
+                self._go(t, Phase.DESCEND, f"tracking within {c.track_error_m * 100:.0f} cm for {c.settle_s:g} s",
+                         Rule.PROGRESS)
         elif self.phase is Phase.DESCEND:
             ready = x.at_final_height and x.horizontal_error_m <= c.final_error_m and x.tag_age_s <= c.tag_fresh_s
             if self._held(t, ready, c.final_settle_s) and x.calm_window:
                 self._go(t, Phase.TOUCHDOWN, "calm deck ahead, error within "
-                         f"{c.final_error_m * 100:.1f} cm")  # fmt: skip
+                         f"{c.final_error_m * 100:.1f} cm", Rule.PROGRESS)  # fmt: skip
         elif self.phase is Phase.TOUCHDOWN:
             error_limit = c.abort_error_m + c.abort_error_slope * max(0.0, x.clearance_m - c.commit_clearance_m)
             if x.horizontal_error_m > error_limit:
                 self._go(t, Phase.DESCEND, f"hold off: error {x.horizontal_error_m * 100:.1f} cm > "
-                         f"{error_limit * 100:.1f} cm")  # fmt: skip
+                         f"{error_limit * 100:.1f} cm", Rule.HOLD_OFF)  # fmt: skip
             elif x.contact_mismatch_rad > c.abort_mismatch_rad:
                 self._go(t, Phase.DESCEND, f"hold off: deck-thrust mismatch at contact "
-                         f"{math.degrees(x.contact_mismatch_rad):.1f} deg > {math.degrees(c.abort_mismatch_rad):.0f} deg")  # fmt: skip
+                         f"{math.degrees(x.contact_mismatch_rad):.1f} deg > {math.degrees(c.abort_mismatch_rad):.0f} deg",
+                         Rule.HOLD_OFF)  # fmt: skip
         return self.phase
 
     def _wave_off_reason(self, x: SupervisorInputs, saturated: bool, ignore_tag: bool = False) -> str:

@@ -55,11 +55,13 @@ import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field
 from sklearn.svm import SVR
 
-from specfuse.errors import InputError
+from specfuse.core.config import Fraction, NonNegative, Positive, PositiveInt, config
 from specfuse.predict.base import NotReadyError
 
 _SCALE_FLOOR = 1e-6
@@ -69,7 +71,7 @@ _WHITEN_REL = 1e-6
 """Feature directions with less than this fraction of the largest variance are dropped."""
 
 
-@dataclass(frozen=True)
+@config
 class SvrConfig:
     """Kernel, SVR and schedule settings of the pad-velocity SVR (SI units).
 
@@ -100,56 +102,28 @@ class SvrConfig:
       waits for the fit if it has not ended by then.
     """
 
-    alpha: float = 0.7
-    rbf_gamma: float = 0.002
-    poly_degree: int = 1
-    poly_coef0: float = 1.0
-    penalty_c: float = 3.0
-    epsilon: float = 0.2
-    history_s: float = 20.0
-    min_history_s: float = 10.0
-    n_lags: int = 8
-    lag_spacing_s: float = 0.12
-    horizons_s: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
-    retrain_period_s: float = 2.0
-    max_train_samples: int = 400
-    worker_nice: int = 5
-    swap_delay_s: float | None = None
+    alpha: Fraction = 0.7
+    rbf_gamma: Positive = 0.002
+    poly_degree: Annotated[int, Field(ge=1)] = 1
+    poly_coef0: NonNegative = 1.0
+    penalty_c: Positive = 3.0
+    epsilon: NonNegative = 0.2
+    history_s: Positive = 20.0
+    min_history_s: Positive = 10.0
+    n_lags: PositiveInt = 8
+    lag_spacing_s: Positive = 0.12
+    horizons_s: tuple[Positive, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
+    retrain_period_s: Positive = 2.0
+    max_train_samples: Annotated[int, Field(ge=10)] = 400
+    worker_nice: Annotated[int, Field(ge=0, le=19)] = 5
+    swap_delay_s: NonNegative | None = None
 
     def __post_init__(self) -> None:
-        def bad(name: str, rule: str) -> InputError:
-            return InputError(f"svr: {name}={getattr(self, name)!r} is invalid; it must be {rule}")
-
-        def real(value: object) -> bool:
-            return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-        def integer(value: object) -> bool:
-            return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-
-        if not (real(self.alpha) and 0.0 <= self.alpha <= 1.0):
-            raise bad("alpha", "in [0, 1]")
-        for name in ("rbf_gamma", "penalty_c", "history_s", "min_history_s", "lag_spacing_s", "retrain_period_s"):
-            if not (real(getattr(self, name)) and getattr(self, name) > 0):
-                raise bad(name, "finite and > 0")
-        for name in ("poly_coef0", "epsilon"):
-            if not (real(getattr(self, name)) and getattr(self, name) >= 0):
-                raise bad(name, "finite and >= 0")
-        if not (integer(self.poly_degree) and self.poly_degree >= 1):
-            raise bad("poly_degree", "an integer >= 1")
-        if not (integer(self.n_lags) and self.n_lags >= 1):
-            raise bad("n_lags", "an integer >= 1")
-        if not (integer(self.max_train_samples) and self.max_train_samples >= 10):
-            raise bad("max_train_samples", "an integer >= 10")
-        if not (integer(self.worker_nice) and 0 <= self.worker_nice <= 19):
-            raise bad("worker_nice", "an integer in [0, 19]")
-        if self.swap_delay_s is not None and not (real(self.swap_delay_s) and self.swap_delay_s >= 0):
-            raise bad("swap_delay_s", "None or finite and >= 0")
         if self.min_history_s > self.history_s:
-            raise bad("min_history_s", f"<= history_s ({self.history_s})")
+            raise ValueError(f"min_history_s={self.min_history_s!r} is invalid; it must be <= history_s ({self.history_s})")
         h = self.horizons_s
-        if not (isinstance(h, tuple) and len(h) >= 1 and all(real(x) and x > 0 for x in h)
-                and all(b > a for a, b in zip(h, h[1:]))):  # fmt: skip
-            raise bad("horizons_s", "a non-empty tuple of increasing times > 0")
+        if not h or any(b <= a for a, b in zip(h, h[1:])):
+            raise ValueError(f"horizons_s={h!r} is invalid; it must be a non-empty tuple of increasing times > 0")
 
 
 def mixed_kernel(a: np.ndarray, b: np.ndarray, *, alpha: float, gamma: float, degree: int,
@@ -228,7 +202,7 @@ def training_set(history_xy: np.ndarray, config: SvrConfig, dt_s: float) -> tupl
     last = history_xy.shape[0] - 1 - int(horizons[-1])
     n_valid = last - span + 1
     if n_valid < 2:
-        raise InputError(f"svr: history of {history_xy.shape[0]} samples is too short to train on")
+        raise ValueError(f"svr: history of {history_xy.shape[0]} samples is too short to train on")
     stride = -(-n_valid // config.max_train_samples)
     rows = np.arange(last, span - 1, -stride)[::-1]
     lags = rows[:, None] - lag * np.arange(config.n_lags)[None, :]
@@ -318,13 +292,13 @@ class PadVelocitySvr:
 
     def __init__(self, config: SvrConfig, dt_s: float) -> None:
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
-            raise InputError(f"svr: dt_s={dt_s!r} is invalid; it must be finite and > 0")
+            raise ValueError(f"svr: dt_s={dt_s!r} is invalid; it must be finite and > 0")
         self.config = config
         self.dt_s = float(dt_s)
         lag, horizons, n_hist, n_min = _steps(config, self.dt_s)
         span = lag * (config.n_lags - 1)
         if n_min - span - int(horizons[-1]) < 10:
-            raise InputError(f"svr: min_history_s={config.min_history_s!r} is invalid; it must exceed the lag span "
+            raise ValueError(f"svr: min_history_s={config.min_history_s!r} is invalid; it must exceed the lag span "
                              f"plus the last horizon by at least 10 cycles")  # fmt: skip
         self._n_hist, self._n_min = n_hist, n_min
         self._lag_index = lag * np.arange(config.n_lags)
@@ -354,14 +328,14 @@ class PadVelocitySvr:
         """Record the pad's velocity (3,) world ENU m/s at ``t_s`` (only x, y are used)."""
         vx, vy = float(pad_velocity_world[0]), float(pad_velocity_world[1])
         if not (math.isfinite(vx) and math.isfinite(vy)):
-            raise InputError(f"svr: pad_velocity_world={pad_velocity_world!r} is not finite")
+            raise ValueError(f"svr: pad_velocity_world={pad_velocity_world!r} is not finite")
         n = self._n_hist
         if self._t_last is None:
             steps = 1
         else:
             steps = round((t_s - self._t_last) / self.dt_s)
             if steps < 1:
-                raise InputError(f"svr: t_s={t_s!r} is not a cycle after the last observation ({self._t_last!r})")
+                raise ValueError(f"svr: t_s={t_s!r} is not a cycle after the last observation ({self._t_last!r})")
             if steps > n:  # a gap longer than the history: start the history over
                 self._count, steps = 0, 1
         buf = self._buf
@@ -475,7 +449,7 @@ class PadVelocitySvr:
             raise NotReadyError("svr: no model yet; check ready before predict")
         tau = np.asarray(tau_s, float)
         if tau.ndim != 1 or not np.all((tau >= 0.0) & (tau < np.inf)):
-            raise InputError("svr: tau_s must be a 1-D array of finite times >= 0")
+            raise ValueError("svr: tau_s must be a 1-D array of finite times >= 0")
         latest = self._latest  # a cycle that predicts twice evaluates the kernels once
         if latest is None or latest[0] is not model:
             latest = self._latest = (model, model.velocities(self.latest_features()))
@@ -515,17 +489,17 @@ def velocity_correction(svr_velocity: np.ndarray, forecast_velocity: np.ndarray,
     n = np.asarray(normal, float)
     for name, value in (("svr_velocity", svr), ("forecast_velocity", forecast), ("normal", n)):
         if value.ndim != 2 or value.shape[1] != 3 or value.shape[0] != svr.shape[0] or not np.isfinite(value).all():
-            raise InputError(f"svr: {name} must be a finite (K, 3) array like svr_velocity, got shape {value.shape}")
+            raise ValueError(f"svr: {name} must be a finite (K, 3) array like svr_velocity, got shape {value.shape}")
     w = np.asarray(weight, float)
     if w.ndim == 0:  # the scalar the matcher passes every cycle: checked without array temporaries
         in_range = 0.0 <= float(w) <= 1.0
     else:
         in_range = w.ndim == 1 and w.size == svr.shape[0] and bool(((w >= 0.0) & (w <= 1.0)).all())
     if not in_range:
-        raise InputError(f"svr: weight={weight!r} is invalid; it must be in [0, 1], a scalar or (K,)")
+        raise ValueError(f"svr: weight={weight!r} is invalid; it must be in [0, 1], a scalar or (K,)")
     length = np.linalg.norm(n, axis=1, keepdims=True)
     if not (length > 1e-9).all():
-        raise InputError("svr: normal has a zero-length row")
+        raise ValueError("svr: normal has a zero-length row")
     n = n / length
     delta = np.zeros_like(svr)
     delta[:, :2] = (w[..., None] if w.ndim else w) * (svr[:, :2] - forecast[:, :2])

@@ -26,10 +26,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from specfuse.control.svr import PadVelocitySvr, SvrConfig, velocity_correction
-from specfuse.errors import require_positive_fields
+from specfuse.core.config import Positive, config
 
 
-@dataclass(frozen=True)
+@config
 class MatcherConfig:
     """The SVR's settings and how its skill is measured (s).
 
@@ -37,13 +37,10 @@ class MatcherConfig:
     started, so simulated trials repeat exactly (a fit takes ~30-130 ms).
     """
 
-    svr: SvrConfig = field(default_factory=lambda: SvrConfig(swap_delay_s=0.5))
-    skill_horizon_s: float = 0.5
-    skill_memory_s: float = 20.0
-    skill_min_s: float = 5.0
-
-    def __post_init__(self) -> None:
-        require_positive_fields(self, "velocity matching", ("skill_horizon_s", "skill_memory_s", "skill_min_s"))
+    svr: SvrConfig = SvrConfig(swap_delay_s=0.5)
+    skill_horizon_s: Positive = 0.5
+    skill_memory_s: Positive = 20.0
+    skill_min_s: Positive = 5.0
 
 
 class VelocityMatcher:

@@ -10,7 +10,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 
 METADATA_KEY = b"specfuse"
 

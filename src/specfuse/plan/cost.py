@@ -17,22 +17,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.errors import InputError
+from specfuse.core.config import NonNegative, config
 
 
-@dataclass(frozen=True)
+@config
 class CostWeights:
     """Weights of the planning cost (module docstring)."""
 
-    alpha_per_s: float = 1.0
-    beta_per_m: float = 0.25
-    gamma_per_m_s: float = 4.0
-    safe_margin_m: float = 0.5
+    alpha_per_s: NonNegative = 1.0
+    beta_per_m: NonNegative = 0.25
+    gamma_per_m_s: NonNegative = 4.0
+    safe_margin_m: NonNegative = 0.5
 
-    def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f"cost weights: {name}={value!r} must be finite and >= 0")
 
 
 @dataclass(frozen=True)

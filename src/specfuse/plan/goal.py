@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.errors import InputError
 
 PositionFn = Callable[[np.ndarray], np.ndarray]
 """``position(times (K,) s) -> (K, 3)`` world ENU, m."""
@@ -29,11 +28,11 @@ class Goal:
 
     def __post_init__(self) -> None:
         if not callable(self.position):
-            raise InputError("goal: position must be callable times -> (K, 3)")
+            raise ValueError("goal: position must be callable times -> (K, 3)")
         if not (math.isfinite(self.radius_m) and self.radius_m > 0.0):
-            raise InputError(f"goal: radius_m={self.radius_m!r} must be finite and > 0")
+            raise ValueError(f"goal: radius_m={self.radius_m!r} must be finite and > 0")
         if not self.t_earliest_s <= self.t_latest_s:
-            raise InputError(f"goal: t_earliest_s={self.t_earliest_s!r} is after t_latest_s={self.t_latest_s!r}")
+            raise ValueError(f"goal: t_earliest_s={self.t_earliest_s!r} is after t_latest_s={self.t_latest_s!r}")
 
     def at(self, times_s: np.ndarray) -> np.ndarray:
         """Centre (K, 3) at ``times_s`` (K,)."""

@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from specfuse.errors import InputError
+from specfuse.core.config import PositiveOrInf, NonNegativeInt, Positive, config
 from specfuse.plan.goal import Goal
 from specfuse.plan.rrt import RrtConfig, RrtResult, SpaceTimeRrtStar
 from specfuse.plan.smooth import SmoothConfig, TrajectoryOptimizer, check_trajectory
@@ -39,33 +39,23 @@ from specfuse.plan.trajectory import FlightLimits, Trajectory
 Status = Literal["planned", "replanned", "kept", "hold"]
 
 
-@dataclass(frozen=True)
+@config
 class PlannerConfig:
     """Search, smoothing, limits and the replanning policy (module docstring)."""
 
-    rrt: RrtConfig = field(default_factory=RrtConfig)
-    smooth: SmoothConfig = field(default_factory=SmoothConfig)
-    limits: FlightLimits = field(default_factory=FlightLimits)
-    time_budget_s: float = 0.012
-    replan_period_s: float = 0.2
-    replan_shift_m: float = 0.15
-    replan_deviation_m: float = 0.5
-    replan_improve_iterations: int = 1
-    replan_sqp_iterations: int = 1
-    replan_search_budget_s: float = 0.004
-    seed_spacing_s: float = 0.75
-    max_seeds: int = 6
-    hold_decel_mps2: float = 2.0
-
-    def __post_init__(self) -> None:
-        names = ("time_budget_s", "replan_period_s", "replan_shift_m", "replan_deviation_m", "seed_spacing_s",
-                 "hold_decel_mps2", "replan_search_budget_s")  # fmt: skip
-        for name in names:
-            value = getattr(self, name)
-            if not (value > 0.0 and (math.isfinite(value) or name in ("time_budget_s", "replan_search_budget_s"))):
-                raise InputError(f"planner: {name}={value!r} must be finite and > 0")
-        if self.replan_improve_iterations < 0 or self.max_seeds < 0 or self.replan_sqp_iterations < 0:
-            raise InputError("planner: replan_improve_iterations, replan_sqp_iterations and max_seeds must be >= 0")
+    rrt: RrtConfig = RrtConfig()
+    smooth: SmoothConfig = SmoothConfig()
+    limits: FlightLimits = FlightLimits()
+    time_budget_s: PositiveOrInf = 0.012
+    replan_period_s: Positive = 0.2
+    replan_shift_m: Positive = 0.15
+    replan_deviation_m: Positive = 0.5
+    replan_improve_iterations: NonNegativeInt = 1
+    replan_sqp_iterations: NonNegativeInt = 1
+    replan_search_budget_s: PositiveOrInf = 0.004
+    seed_spacing_s: Positive = 0.75
+    max_seeds: NonNegativeInt = 6
+    hold_decel_mps2: Positive = 2.0
 
 
 @dataclass(frozen=True)
@@ -99,7 +89,7 @@ class Planner:
 
     def __init__(self, config: PlannerConfig | None = None, rng: np.random.Generator | None = None) -> None:
         if rng is None:
-            raise InputError("planner: rng must be a seeded numpy Generator")
+            raise ValueError("planner: rng must be a seeded numpy Generator")
         self.config = PlannerConfig() if config is None else config
         self.rng = rng
         self.rrt = SpaceTimeRrtStar(self.config.rrt, self.config.limits)
@@ -109,6 +99,11 @@ class Planner:
         self._goal_end: np.ndarray | None = None
         self._t_plan = -math.inf
         self.last_search: RrtResult | None = None
+
+    @property
+    def replan_period_s(self) -> float:
+        """How often :meth:`replan` is meant to be called, s."""
+        return self.config.replan_period_s
 
     @property
     def last_safe(self) -> PlanResult | None:

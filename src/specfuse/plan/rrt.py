@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from specfuse.errors import InputError
+from specfuse.core.config import PositiveOrInf, Fraction, Positive, PositiveInt, Unit, config
 from specfuse.plan.cost import CostWeights
 from specfuse.plan.goal import Goal
 from specfuse.plan.trajectory import FlightLimits
@@ -51,7 +51,7 @@ _BLOCK = 256
 """Samples drawn from the Generator at a time."""
 
 
-@dataclass(frozen=True)
+@config
 class RrtConfig:
     """Search parameters (module docstring).
 
@@ -65,35 +65,22 @@ class RrtConfig:
     ahead. ``rewire=False`` turns the search into plain RRT (nearest node as parent, no rewiring).
     """
 
-    weights: CostWeights = field(default_factory=CostWeights)
-    step_m: float = 5.0
-    goal_bias: float = 0.15
-    min_speed_fraction: float = 0.3
-    k_rrt: float = math.e * (1.0 + 1.0 / 4.0)
+    weights: CostWeights = CostWeights()
+    step_m: Positive = 5.0
+    goal_bias: Fraction = 0.15
+    min_speed_fraction: Unit = 0.3
+    k_rrt: Positive = math.e * (1.0 + 1.0 / 4.0)
     rewire: bool = True
-    max_iterations: int = 400
-    improve_iterations: int = 4
-    time_budget_s: float = 0.008
-    check_spacing_m: float = 0.5
-    first_batch: int = 4
+    max_iterations: PositiveInt = 400
+    improve_iterations: PositiveInt = 4
+    time_budget_s: PositiveOrInf = 0.008
+    check_spacing_m: Positive = 0.5
+    first_batch: PositiveInt = 4
     sample_padding_m: float = 3.0
-    horizon_s: float = 20.0
-    max_nodes: int = 4000
+    horizon_s: Positive = 20.0
+    max_nodes: PositiveInt = 4000
     space_time: bool = True
 
-    def __post_init__(self) -> None:
-        positive = ("step_m", "k_rrt", "time_budget_s", "check_spacing_m", "horizon_s")
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0) and not (name == "time_budget_s" and value == math.inf):
-                raise InputError(f"rrt: {name}={value!r} must be > 0")
-        if not 0.0 <= self.goal_bias <= 1.0:
-            raise InputError(f"rrt: goal_bias={self.goal_bias!r} must be in [0, 1]")
-        if not 0.0 < self.min_speed_fraction <= 1.0:
-            raise InputError(f"rrt: min_speed_fraction={self.min_speed_fraction!r} must be in (0, 1]")
-        for name in ("max_iterations", "improve_iterations", "first_batch", "max_nodes"):
-            if getattr(self, name) < 1:
-                raise InputError(f"rrt: {name}={getattr(self, name)!r} must be >= 1")
 
 
 @dataclass(frozen=True)
@@ -153,7 +140,7 @@ class SpaceTimeRrtStar:
         p0 = np.asarray(start_m, float).reshape(3)
         v0 = np.asarray(start_velocity_mps, float).reshape(3)
         if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(v0))):
-            raise InputError("rrt: start_m and start_velocity_mps must be finite")
+            raise ValueError("rrt: start_m and start_velocity_mps must be finite")
         s = _Search(self, float(t0), p0, v0, threats, goal, seeds, bounds, rng)
         c = self.config
         s.run(c.improve_iterations if improve_iterations is None else improve_iterations,

@@ -35,13 +35,15 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from pydantic import Field
 
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import InputError
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.config import NonNegative, NonNegativeInt, Positive, PositiveInt, config
 from specfuse.plan.cost import CostWeights, PathCost
 from specfuse.plan.goal import Goal
 from specfuse.plan.trajectory import FlightLimits, Trajectory, motor_thrust_n, tilt_rad
@@ -54,7 +56,7 @@ _TAUS = (0.0, 1.0 / 3.0, 2.0 / 3.0)
 """Fractions of each segment where clearance is linearised."""
 
 
-@dataclass(frozen=True)
+@config
 class SmoothConfig:
     """Smoother parameters (module docstring).
 
@@ -68,43 +70,25 @@ class SmoothConfig:
     at most three 1.25x time stretches up to 2x; OSQP to 1e-3 within 400 iterations.
     """
 
-    n_segments: int = 16
-    q_accel: float = 1.0
-    r_velocity: float = 0.05
-    jerk_weight: float = 0.01
-    track_weight: float = 2.0
-    sqp_iterations: int = 1
-    trust_radius_m: float = 2.0
-    clearance_buffer_m: float = 0.05
-    final_descent_s: float = 0.0
-    verify_step_s: float = 0.05
-    speed_tolerance: float = 0.05
-    check_spacing_m: float = 1.0
-    hard_penalty: float = 1000.0
-    max_stretch: float = 2.0
-    stretch_steps: int = 3
-    stretch_factor: float = 1.25
-    osqp_eps: float = 1e-3
-    osqp_max_iter: int = 400
+    n_segments: Annotated[int, Field(ge=2)] = 16
+    q_accel: Positive = 1.0
+    r_velocity: Positive = 0.05
+    jerk_weight: Positive = 0.01
+    track_weight: Positive = 2.0
+    sqp_iterations: NonNegativeInt = 1
+    trust_radius_m: Positive = 2.0
+    clearance_buffer_m: NonNegative = 0.05
+    final_descent_s: NonNegative = 0.0
+    verify_step_s: Positive = 0.05
+    speed_tolerance: NonNegative = 0.05
+    check_spacing_m: Positive = 1.0
+    hard_penalty: Positive = 1000.0
+    max_stretch: Annotated[float, Field(ge=1)] = 2.0
+    stretch_steps: NonNegativeInt = 3
+    stretch_factor: Annotated[float, Field(gt=1)] = 1.25
+    osqp_eps: Positive = 1e-3
+    osqp_max_iter: PositiveInt = 400
 
-    def __post_init__(self) -> None:
-        if self.n_segments < 2:
-            raise InputError(f"smooth: n_segments={self.n_segments!r} must be >= 2")
-        if self.sqp_iterations < 0:
-            raise InputError(f"smooth: sqp_iterations={self.sqp_iterations!r} must be >= 0")
-        for name in ("q_accel", "r_velocity", "jerk_weight", "track_weight", "trust_radius_m", "verify_step_s",
-                     "check_spacing_m", "osqp_eps"):  # fmt: skip
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f"smooth: {name}={value!r} must be finite and > 0")
-        if not (self.max_stretch >= 1.0 and self.stretch_factor > 1.0 and self.stretch_steps >= 0):
-            raise InputError("smooth: max_stretch must be >= 1, stretch_factor > 1 and stretch_steps >= 0")
-        if not (self.hard_penalty > 0.0 and self.osqp_max_iter >= 1):
-            raise InputError("smooth: hard_penalty must be > 0 and osqp_max_iter >= 1")
-        for name in ("clearance_buffer_m", "final_descent_s", "speed_tolerance"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f"smooth: {name}={value!r} must be finite and >= 0")
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Threat prediction: the vessel's deck and fixtures along the deck forecast, as a time-varying map.
 
 The vessel is a rigid body posed at the forecast times (CG in world ENU, roll/pitch/heading ZYX as in
-:func:`specfuse.world.vessel.rotation_matrix`). Its threats are body-fixed shapes (FLU from the CG):
+:func:`specfuse.core.geometry.euler_to_matrix`). Its threats are body-fixed shapes (FLU from the CG):
 the hull/deck as a box whose top is the deck surface, and fixtures (mast, antenna, railings) as
 capsules. :meth:`ThreatMap.clearance` is the signed distance from a point to the nearest threat
 *surface minus that threat's inflation*; a point is free when it is ``>= 0``::
@@ -36,26 +36,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from specfuse.errors import InputError
-from specfuse.world.vessel import rotation_matrix
+from specfuse.core.config import NonNegative, Positive, config
+from specfuse.core.geometry import euler_to_matrix
 
 Vector3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True)
+@config
 class Capsule:
     """A segment ``start_m``-``end_m`` (body FLU from the CG, m) swept by a sphere of ``radius_m``."""
 
     name: str
     start_m: Vector3
     end_m: Vector3
-    radius_m: float
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.radius_m) and self.radius_m >= 0.0):
-            raise InputError(f"capsule {self.name}: radius_m={self.radius_m!r} must be finite and >= 0")
-        if not np.all(np.isfinite(self.start_m + self.end_m)) or len(self.start_m) != 3 or len(self.end_m) != 3:
-            raise InputError(f"capsule {self.name}: start_m/end_m must be finite 3-vectors")
+    radius_m: NonNegative
 
 
 def usv55_fixtures(deck_z_m: float = 0.45, beam_m: float = 2.2, length_m: float = 5.5) -> tuple[Capsule, ...]:
@@ -74,7 +68,7 @@ def usv55_fixtures(deck_z_m: float = 0.45, beam_m: float = 2.2, length_m: float 
     )
 
 
-@dataclass(frozen=True)
+@config
 class VesselGeometry:
     """The vessel's solid parts, body FLU from the CG (m).
 
@@ -83,19 +77,11 @@ class VesselGeometry:
     the 5.5 m USV of the ``paper-sim`` scenario (``VesselSpec.pad_offset_m = (-1.2, 0, 0.45)``).
     """
 
-    length_m: float = 5.5
-    beam_m: float = 2.2
-    hull_depth_m: float = 1.2
+    length_m: Positive = 5.5
+    beam_m: Positive = 2.2
+    hull_depth_m: Positive = 1.2
     pad_offset_m: Vector3 = (-1.2, 0.0, 0.45)
-    fixtures: tuple[Capsule, ...] = field(default_factory=usv55_fixtures)
-
-    def __post_init__(self) -> None:
-        for name in ("length_m", "beam_m", "hull_depth_m"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f"vessel geometry: {name}={value!r} must be finite and > 0")
-        if len(self.pad_offset_m) != 3 or not np.all(np.isfinite(self.pad_offset_m)):
-            raise InputError(f"vessel geometry: pad_offset_m={self.pad_offset_m!r} must be a finite 3-vector")
+    fixtures: tuple[Capsule, ...] = usv55_fixtures()
 
     @classmethod
     def usv55(cls, pad_offset_m: Vector3 = (-1.2, 0.0, 0.45)) -> VesselGeometry:
@@ -136,7 +122,7 @@ class ThreatMap:
     ) -> None:
         times = np.asarray(times_s, float)
         if times.ndim != 1 or times.size < 1 or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
-            raise InputError("threat map: times_s must be a non-empty, finite, strictly increasing 1-D array")
+            raise ValueError("threat map: times_s must be a non-empty, finite, strictly increasing 1-D array")
         if times.size == 1:  # one pose: a constant map
             times = np.array([times[0], times[0] + 1.0])
             cg_m, rotation, inflation_m = (np.repeat(np.asarray(a, float)[:1], 2, axis=0) for a in (cg_m, rotation, inflation_m))
@@ -218,12 +204,12 @@ class ThreatMap:
         cg = np.asarray(cg, float).reshape(m, 3)
         att = np.asarray(attitude, float).reshape(m, 3)
         if not (np.all(np.isfinite(cg)) and np.all(np.isfinite(att))):
-            raise InputError("threat map: cg/attitude must be finite")
+            raise ValueError("threat map: cg/attitude must be finite")
         for name, value in (("margin_m", margin_m), ("sigma_k", sigma_k), ("descent_radius_m", descent_radius_m)):
             if not (math.isfinite(value) and value >= 0.0):
-                raise InputError(f"threat map: {name}={value!r} must be finite and >= 0")
+                raise ValueError(f"threat map: {name}={value!r} must be finite and >= 0")
         if not (math.isfinite(descent_blend_m) and descent_blend_m > 0.0):
-            raise InputError(f"threat map: descent_blend_m={descent_blend_m!r} must be finite and > 0")
+            raise ValueError(f"threat map: descent_blend_m={descent_blend_m!r} must be finite and > 0")
         centre, half = geometry.deck_box()
         caps = geometry.fixtures
         a = np.array([c.start_m for c in caps], float).reshape(-1, 3)
@@ -237,10 +223,10 @@ class ThreatMap:
         else:
             s = np.asarray(std, float).reshape(m, 6)
             if not np.all(np.isfinite(s)) or np.any(s < 0):
-                raise InputError("threat map: std must be finite and >= 0")
+                raise ValueError("threat map: std must be finite and >= 0")
             s_t, s_r = s[:, :3].max(axis=1), s[:, 3:].max(axis=1)
             sig = np.sqrt(s_t[:, None] ** 2 + (lever[None, :] * s_r[:, None]) ** 2)
-        rot = rotation_matrix(att[:, 0], att[:, 1], att[:, 2])
+        rot = euler_to_matrix(att[:, 0], att[:, 1], att[:, 2])
         return cls(times, cg, rot, margin_m + sigma_k * sig, centre[None], half[None], a, b, r,
                    floor_z_m, margin_m, np.asarray(geometry.pad_offset_m, float), descent_radius_m, descent_blend_m)  # fmt: skip
 
@@ -266,7 +252,7 @@ class ThreatMap:
         cb = [np.asarray(c[1], float) for c in capsules] + [np.asarray(s[0], float) for s in spheres]
         cr = [float(c[2]) for c in capsules] + [float(s[1]) for s in spheres]
         if np.any(bh < 0) or np.any(np.array(cr) < 0):
-            raise InputError("threat map: box half extents and radii must be >= 0")
+            raise ValueError("threat map: box half extents and radii must be >= 0")
         n = bc.shape[0] + len(cr)
         return cls(np.array([0.0]), np.zeros((1, 3)), np.eye(3)[None], np.full((1, n), float(margin_m)), bc, bh,
                    np.array(ca).reshape(-1, 3), np.array(cb).reshape(-1, 3), np.array(cr), floor_z_m, margin_m,
@@ -315,7 +301,7 @@ class ThreatMap:
     def pad_position(self, times_s: np.ndarray) -> np.ndarray:
         """The pad centre in the world (K, 3) at ``times_s``."""
         if self.pad_body_m is None:
-            raise InputError("threat map: a static map has no pad")
+            raise ValueError("threat map: a static map has no pad")
         return self.body_to_world(self.pad_body_m, times_s)
 
     def clearance(self, points: np.ndarray, times: np.ndarray | float) -> np.ndarray:

@@ -11,15 +11,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Annotated, NamedTuple
 
 import numpy as np
+from pydantic import Field
 
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import InputError
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.config import NonNegative, Positive, PositiveInt, config
+from specfuse.core.geometry import matrix_to_quat
+from specfuse.core.params import VehicleModel
 
 
-@dataclass(frozen=True)
+@config
 class FlightLimits:
     """Kinematic and actuator limits the plan must respect (defaults: the X40 quadrotor).
 
@@ -29,29 +32,24 @@ class FlightLimits:
     constraints; ``thrust_margin_n`` 2 N per motor is kept for attitude control.
     """
 
-    max_speed_mps: float = 4.0
-    max_accel_mps2: float = 3.0
-    max_tilt_rad: float = math.radians(45.0)
-    mass_kg: float = 1.8
-    n_motors: int = 4
-    motor_thrust_max_n: float = 15.0
-    thrust_margin_n: float = 2.0
+    max_speed_mps: Positive = 4.0
+    max_accel_mps2: Positive = 3.0
+    max_tilt_rad: Annotated[float, Field(gt=0, lt=0.5 * math.pi)] = math.radians(45.0)
+    mass_kg: Positive = 1.8
+    n_motors: PositiveInt = 4
+    motor_thrust_max_n: Positive = 15.0
+    thrust_margin_n: NonNegative = 2.0
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not (math.isfinite(value) and value > 0.0) and name != "thrust_margin_n":
-                raise InputError(f"flight limits: {name}={value!r} must be finite and > 0")
-        if not 0.0 < self.max_tilt_rad < 0.5 * math.pi:
-            raise InputError(f"flight limits: max_tilt_rad={self.max_tilt_rad!r} must be in (0, pi/2)")
-        if not 0.0 <= self.thrust_margin_n < self.motor_thrust_max_n:
-            raise InputError(f"flight limits: thrust_margin_n={self.thrust_margin_n!r} must be in [0, motor_thrust_max_n)")
+        if self.thrust_margin_n >= self.motor_thrust_max_n:
+            raise ValueError(f"thrust_margin_n={self.thrust_margin_n!r} must be in [0, motor_thrust_max_n)")
         if self.mass_kg * GRAVITY_MPS2 / self.n_motors + self.thrust_margin_n >= self.motor_thrust_max_n:
-            raise InputError(f"flight limits: mass_kg={self.mass_kg!r} cannot hover within motor_thrust_max_n")
+            raise ValueError(f"mass_kg={self.mass_kg!r} cannot hover within motor_thrust_max_n")
 
     @classmethod
-    def from_quadrotor(cls, params, **kwargs) -> FlightLimits:
-        """Mass and motor limit from :class:`~specfuse.vehicle.quadrotor.QuadrotorParams`."""
-        return cls(mass_kg=params.mass_kg, motor_thrust_max_n=params.thrust_max_n, **kwargs)
+    def from_vehicle(cls, vehicle: VehicleModel, **kwargs) -> FlightLimits:
+        """Mass and motor limit from the vehicle model."""
+        return cls(mass_kg=vehicle.mass_kg, motor_thrust_max_n=vehicle.thrust_max_n, **kwargs)
 
     @property
     def max_specific_thrust_mps2(self) -> float:
@@ -85,32 +83,6 @@ def flat_rotation(accel_mps2: np.ndarray, yaw_rad: float | np.ndarray) -> np.nda
     return np.stack([b1, b2, b3], axis=2)
 
 
-def quaternion_from_rotation(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternions ``(w, x, y, z)``, ``w >= 0`` (K, 4), of rotations (K, 3, 3) (Shepperd, vectorised)."""
-    r = np.asarray(rot, float).reshape(-1, 3, 3)
-    r00, r11, r22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
-    tr = r00 + r11 + r22
-    case = np.argmax(np.stack([tr, r00, r11, r22], axis=1), axis=1)
-    q = np.empty((r.shape[0], 4))
-    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
-    s01, s02, s12 = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s0 = 2.0 * np.sqrt(np.maximum(1.0 + tr, 0.0))
-        s1 = 2.0 * np.sqrt(np.maximum(1.0 + r00 - r11 - r22, 0.0))
-        s2 = 2.0 * np.sqrt(np.maximum(1.0 + r11 - r00 - r22, 0.0))
-        s3 = 2.0 * np.sqrt(np.maximum(1.0 + r22 - r00 - r11, 0.0))
-        options = [
-            np.stack([0.25 * s0, d21 / s0, d02 / s0, d10 / s0], 1),
-            np.stack([d21 / s1, 0.25 * s1, s01 / s1, s02 / s1], 1),
-            np.stack([d02 / s2, s01 / s2, 0.25 * s2, s12 / s2], 1),
-            np.stack([d10 / s3, s02 / s3, s12 / s3, 0.25 * s3], 1),
-        ]
-    for i, opt in enumerate(options):
-        q[case == i] = opt[case == i]
-    q *= np.where(q[:, :1] < 0.0, -1.0, 1.0)
-    return q
-
-
 class TrajectorySample(NamedTuple):
     """Flat outputs at the sampled times: position, velocity, acceleration (…, 3), quaternion (…, 4)."""
 
@@ -140,10 +112,10 @@ class Trajectory:
     def __post_init__(self) -> None:
         n = self.times.size - 1
         if n < 1 or np.any(np.diff(self.times) <= 0):
-            raise InputError("trajectory: times must hold at least two strictly increasing knots")
+            raise ValueError("trajectory: times must hold at least two strictly increasing knots")
         for name, rows in (("position", n + 1), ("velocity", n + 1), ("acceleration", n + 1), ("jerk", n)):
             if getattr(self, name).shape != (rows, 3):
-                raise InputError(f"trajectory: {name} must have shape ({rows}, 3)")
+                raise ValueError(f"trajectory: {name} must have shape ({rows}, 3)")
         # Each segment's start state and jerk side by side (n, 12), so sampling gathers once.
         segments = np.hstack([self.position[:-1], self.velocity[:-1], self.acceleration[:-1], self.jerk])
         segments.setflags(write=False)
@@ -186,7 +158,7 @@ class Trajectory:
     def sample(self, t: np.ndarray | float) -> TrajectorySample:
         """``(p, v, a, quaternion)`` at ``t`` (scalar or (K,)), the attitude by flatness with ``yaw_rad``."""
         p, v, a = self.kinematics(t)
-        q = quaternion_from_rotation(flat_rotation(np.atleast_2d(a), self.yaw_rad))
+        q = matrix_to_quat(flat_rotation(np.atleast_2d(a), self.yaw_rad))
         return TrajectorySample(p, v, a, q[0] if np.ndim(t) == 0 else q)
 
     def roll_pitch(self, t: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
-"""The interface every signal predictor implements, and its forecast type.
+"""What every signal predictor shares: its forecast type, the not-ready error, the horizon check.
 
-A :class:`SignalPredictor` sees ``c`` channels (the deck's six DoF, mean and trend
+A :class:`~specfuse.core.interfaces.SignalPredictor` sees ``c`` channels (the deck's six DoF, mean and trend
 removed) on a uniform clock of period ``dt_s``: one :meth:`~SignalPredictor.update` per
 tick, NaN for a channel that had no valid sample in that tick (the predictor must then
 propagate without correcting). :meth:`~SignalPredictor.forecast` gives, for horizons in
@@ -12,9 +12,10 @@ stream (time order, gaps, outliers, units, trends) happens once, upstream, in
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+__all__ = ["NotReadyError", "SignalForecast", "check_horizons"]
 
 
 class NotReadyError(RuntimeError):
@@ -28,36 +29,6 @@ class SignalForecast:
     horizons_s: np.ndarray
     mean: np.ndarray
     std: np.ndarray
-
-
-@runtime_checkable
-class SignalPredictor(Protocol):
-    """Streaming multi-channel predictor on a uniform clock."""
-
-    dt_s: float
-
-    @property
-    def ready(self) -> bool:
-        """True once ``forecast`` can be trusted (enough history on every channel)."""
-        ...
-
-    def update(self, y: np.ndarray, rate: np.ndarray | None = None, accel: np.ndarray | None = None) -> None:
-        """Ingest one tick: ``y`` is ``(c,)``, NaN where a channel has no valid sample.
-
-        ``rate`` and ``accel`` optionally carry measured first and second time derivatives
-        of the channels (the deck gyro's Euler rates for roll, pitch and yaw; the
-        accelerometer's surge, sway and heave accelerations), NaN where none; predictors
-        that do not use them ignore them.
-        """
-        ...
-
-    def forecast(self, horizons_s: np.ndarray) -> SignalForecast:
-        """Mean and std at ``horizons_s`` (s, >= 0) after the last tick; NotReadyError before ``ready``."""
-        ...
-
-    def innovation(self) -> np.ndarray:
-        """``(c,)`` normalised squared innovation of the last tick (~1 when the model fits; NaN if none)."""
-        ...
 
 
 def check_horizons(horizons_s: np.ndarray) -> np.ndarray:

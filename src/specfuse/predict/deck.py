@@ -34,9 +34,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.predict.base import NotReadyError, SignalPredictor
-from specfuse.world.vessel import rotation_matrix
+from specfuse.core.conventions import DOF_NAMES, GRAVITY_MPS2
+from specfuse.core.geometry import euler_to_matrix, rotate_by_euler
+from specfuse.core.interfaces import SignalPredictor
+from specfuse.core.messages import DeckSample
+from specfuse.core.params import DeckGeometry
+from specfuse.predict.base import NotReadyError
+
+__all__ = ["DeckForecast", "DeckPredictor", "MeanPadTrack", "StreamStats"]
 
 _LANDING_CHANNELS = np.array([2, 3, 4])  # heave, roll, pitch: what decides a touchdown
 _GATE_TAPS = 6
@@ -48,14 +53,6 @@ _NAN_XYZ = (math.nan, math.nan, math.nan)
 _GRAVITY_XYZ = (0.0, 0.0, GRAVITY_MPS2)
 _TRENDED = np.array([True, True, False, False, False, True])
 """Channels with a trend (forward motion in x, y; course changes in heading); the others have a level."""
-
-
-@dataclass(frozen=True)
-class DeckGeometry:
-    """Where the pad and the deck sensor sit, body FLU from the CG (m)."""
-
-    pad_offset_m: np.ndarray
-    imu_offset_m: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -79,6 +76,22 @@ class DeckForecast:
     pad_std: np.ndarray
     p_conf: float
     deck_normal: np.ndarray
+
+    def to_pandas(self):
+        """The forecast as a pandas DataFrame, one row per time: the DoF and the pad with their std, the normal."""
+        import pandas as pd
+
+        columns = {"t_s": self.times_s}
+        units = ("m", "m", "m", "rad", "rad", "rad")
+        for i, (name, unit) in enumerate(zip(DOF_NAMES, units)):
+            columns[f"{name}_{unit}"] = self.dof_mean[:, i]
+            columns[f"{name}_std_{unit}"] = self.dof_std[:, i]
+        for i, axis in enumerate("xyz"):
+            columns[f"pad_{axis}_m"] = self.pad_mean[:, i]
+            columns[f"pad_{axis}_std_m"] = self.pad_std[:, i]
+        for i, axis in enumerate("xyz"):
+            columns[f"normal_{axis}"] = self.deck_normal[:, i]
+        return pd.DataFrame(columns)
 
 
 @dataclass
@@ -178,7 +191,7 @@ class MeanPadTrack:
 
     def __call__(self, times_s: np.ndarray) -> np.ndarray:
         trend = self.level + self.slope * (np.atleast_1d(np.asarray(times_s, float))[:, None] - self.t0)
-        rot = rotation_matrix(trend[:, 3], trend[:, 4], trend[:, 5])
+        rot = euler_to_matrix(trend[:, 3], trend[:, 4], trend[:, 5])
         return trend[:, :3] + np.einsum("nij,j->ni", rot, self.pad_offset_m)
 
 
@@ -204,7 +217,8 @@ class DeckPredictor:
     ) -> None:
         self.make_method = make_method
         self.geometry = geometry
-        self._imu_offset = [float(x) for x in np.asarray(geometry.imu_offset_m, float)]
+        self._imu_offset = [float(x) for x in geometry.imu_offset_m]
+        self._pad_offset = np.asarray(geometry.pad_offset_m, float)
         self.dt_s = 1.0 / rate_hz
         self.trend_tau_s = trend_tau_s
         self.gate = gate
@@ -235,10 +249,10 @@ class DeckPredictor:
         self._spike_rate = 0.0
 
     # -- input ----------------------------------------------------------------------------
-    def update(self, t: float, sample: np.ndarray) -> None:
-        """One deck IMU/GNSS sample (the 12 channels of :data:`specfuse.world.deck_imu.CHANNELS`)."""
-        dof, rate, accel = self._observe(t, np.asarray(sample, float))
-        self.update_dof(t, dof, rate, accel)
+    def update(self, sample: DeckSample) -> None:
+        """One deck IMU/GNSS sample, as it arrives."""
+        dof, rate, accel = self._observe(sample.t_s, sample.channels())
+        self.update_dof(sample.t_s, dof, rate, accel)
 
     def update_dof(self, t: float, dof: np.ndarray, rate: np.ndarray | None = None,
                    accel: np.ndarray | None = None) -> None:  # fmt: skip
@@ -303,13 +317,12 @@ class DeckPredictor:
             mean_nis = min(total / len(seen), 100.0)
             self._nis += (1.0 - math.exp(-self.dt_s / 2.0)) * (mean_nis - self._nis)
 
-    def _observe(self, t: float, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _observe(self, t: float, v: list[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """IMU sample -> CG position, attitude, Euler rates from the gyro's body rates, and the
         CG's world acceleration from the specific force (scalar maths: this runs every tick)."""
-        v = s.tolist()
         att, gyro, force, gnss = v[0:3], v[3:6], v[6:9], v[9:12]
         r = self._imu_offset
-        cg = [a - b for a, b in zip(gnss, _rotate(att, r))]
+        cg = [a - b for a, b in zip(gnss, rotate_by_euler(att, r))]
         # alpha from the gyro's change over the last tick (its bias cancels); unknown after a gap
         alpha = _NAN_XYZ
         last = self._last_gyro
@@ -319,7 +332,7 @@ class DeckPredictor:
             self._last_gyro = (t, gyro)
         # An inf channel or a missing attitude leaves NaN (missing), as it should.
         lever = [a + b for a, b in zip(_cross(alpha, r), _cross(gyro, _cross(gyro, r)))]
-        accel = [a - b for a, b in zip(_rotate(att, [f - q for f, q in zip(force, lever)]), _GRAVITY_XYZ)]
+        accel = [a - b for a, b in zip(rotate_by_euler(att, [f - q for f, q in zip(force, lever)]), _GRAVITY_XYZ)]
         phi, theta = att[0], att[1]
         sf, cf = (math.sin(phi), math.cos(phi)) if math.isfinite(phi) else (math.nan, math.nan)
         tt, ct = (math.tan(theta), math.cos(theta)) if math.isfinite(theta) else (math.nan, math.nan)
@@ -418,10 +431,10 @@ class DeckPredictor:
         r_track = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         cg = trend[:, :3] + f.mean[:, :3] @ r_track.T
         att = trend[:, 3:] + f.mean[:, 3:]
-        rot = rotation_matrix(att[:, 0], att[:, 1], att[:, 2])
-        pad = cg + np.einsum("nij,j->ni", rot, self.geometry.pad_offset_m)
+        rot = euler_to_matrix(att[:, 0], att[:, 1], att[:, 2])
+        pad = cg + np.einsum("nij,j->ni", rot, self._pad_offset)
         # Linearised: d pad = R_track d xi - R_track [r_pad]x d theta, DoFs independent.
-        rx, ry, rz = self.geometry.pad_offset_m
+        rx, ry, rz = self._pad_offset.tolist()
         skew = np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
         jac = np.hstack([r_track, -r_track @ skew])
         pad_std = np.sqrt((f.std**2) @ (jac**2).T)
@@ -439,7 +452,7 @@ class DeckPredictor:
         if self._t0 is None:
             raise NotReadyError("the deck predictor has no sample yet")
         level, slope = self._trend._coefficients()
-        return MeanPadTrack(level, slope, self._trend.t0 or 0.0, np.asarray(self.geometry.pad_offset_m, float))
+        return MeanPadTrack(level, slope, self._trend.t0 or 0.0, self._pad_offset)
 
 
 def _to_track(resid: list[float], psi: float) -> list[float]:
@@ -451,18 +464,3 @@ def _to_track(resid: list[float], psi: float) -> list[float]:
 def _cross(a: list[float], b: list[float]) -> list[float]:
     """``a x b`` of two 3-vectors as plain floats."""
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def _rotate(att: list[float], r: list[float]) -> list[float] | tuple[float, ...]:
-    """``R(roll, pitch, heading) @ r`` for one attitude, as plain floats (NaN if the attitude is not finite)."""
-    if not all(map(math.isfinite, att)):
-        return _NAN_XYZ
-    cr, sr = math.cos(att[0]), math.sin(att[0])
-    cp, sp = math.cos(att[1]), math.sin(att[1])
-    cy, sy = math.cos(att[2]), math.sin(att[2])
-    x, y, z = r
-    return [
-        cy * cp * x + (cy * sp * sr - sy * cr) * y + (cy * sp * cr + sy * sr) * z,
-        sy * cp * x + (sy * sp * sr + cy * cr) * y + (sy * sp * cr - cy * sr) * z,
-        -sp * x + cp * sr * y + cp * cr * z,
-    ]

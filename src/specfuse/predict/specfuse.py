@@ -43,17 +43,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 import numpy as np
 
+from specfuse.core.config import PositiveOrInf, config
 from specfuse.predict.base import NotReadyError, SignalForecast
 from specfuse.predict.oscillator_kf import OscillatorBankKF
 from specfuse.predict.similarity import detect_period, whole_period_window
 from specfuse.predict.spectral import Lines, spectral_lines
 
 
-@dataclass(frozen=True)
+@config
 class SpecFuseConfig:
     """Parameters of the SpecFuse predictor (seconds, Hz and each channel's SI units).
 
@@ -113,9 +113,9 @@ class SpecFuseConfig:
     gap_restart_s: float = 0.5
     nis_tau_s: float = 5.0
     nis_trigger: float = 6.0
-    noise_std: tuple[float, ...] = (0.02, 0.02, 0.03, 8.7e-4, 8.7e-4, 8.7e-4)
-    rate_noise_std: tuple[float, ...] = (np.inf, np.inf, np.inf, 1.7e-3, 1.7e-3, 1.7e-3)
-    accel_noise_std: tuple[float, ...] = ()
+    noise_std: tuple[PositiveOrInf, ...] = (0.02, 0.02, 0.03, 8.7e-4, 8.7e-4, 8.7e-4)
+    rate_noise_std: tuple[PositiveOrInf, ...] = (np.inf, np.inf, np.inf, 1.7e-3, 1.7e-3, 1.7e-3)
+    accel_noise_std: tuple[PositiveOrInf, ...] = ()
 
     def __post_init__(self) -> None:
         if not 0 < self.filter_dt_s <= 1.0:

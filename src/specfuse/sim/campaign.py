@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 from specfuse.sim.trial import TrialConfig, run_trial
 
 

@@ -9,15 +9,19 @@ whatever the trial's timing.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field
 
-from specfuse.errors import InputError
+from specfuse.control.supervisor import Phase
+from specfuse.core.config import NonNegative, Positive, Unit, config
 from specfuse.world.vessel import Vessel
 
+__all__ = ["Faults", "ListingVessel"]
 
-@dataclass(frozen=True)
+
+@config
 class Faults:
     """What goes wrong in a trial (all off by default; SI, rad).
 
@@ -32,30 +36,16 @@ class Faults:
         ``deck_list_start_s`` after take-off (a shifting load, a flooding compartment).
     """
 
-    gust_peak_mps: float = 0.0
+    gust_peak_mps: NonNegative = 0.0
     gust_direction_rad: float | None = None
-    gust_delay_s: float = 0.3
-    gust_duration_s: float = 3.0
-    battery_soc: float = 1.0
-    tag_loss_s: float = 0.0
-    trigger_phase: str = "descend"
-    deck_list_rad: float = 0.0
-    deck_list_start_s: float = 3.0
-    deck_list_ramp_s: float = 3.0
-
-    def __post_init__(self) -> None:
-        for name in ("gust_peak_mps", "tag_loss_s", "deck_list_start_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise InputError(f"faults: {name}={value!r} is invalid; it must be finite and >= 0")
-        for name in ("gust_duration_s", "deck_list_ramp_s", "gust_delay_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"faults: {name}={value!r} is invalid; it must be finite and > 0")
-        if not (0.0 < self.battery_soc <= 1.0):
-            raise InputError(f"faults: battery_soc={self.battery_soc!r} is invalid; it must be in (0, 1]")
-        if not (math.isfinite(self.deck_list_rad) and abs(self.deck_list_rad) < math.pi / 2):
-            raise InputError(f"faults: deck_list_rad={self.deck_list_rad!r} is invalid; it must be within +-90 deg")
+    gust_delay_s: Positive = 0.3
+    gust_duration_s: Positive = 3.0
+    battery_soc: Unit = 1.0
+    tag_loss_s: NonNegative = 0.0
+    trigger_phase: Phase = Phase.DESCEND
+    deck_list_rad: Annotated[float, Field(gt=-0.5 * math.pi, lt=0.5 * math.pi)] = 0.0
+    deck_list_start_s: NonNegative = 3.0
+    deck_list_ramp_s: Positive = 3.0
 
 
 class ListingVessel(Vessel):

@@ -22,20 +22,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, Quadrotor, rotation_matrix
+from specfuse.core.config import Positive, config
+from specfuse.core.geometry import quat_to_matrix
+from specfuse.core.messages import RigidBodyState
+from specfuse.core.params import VehicleModel
 from specfuse.world.vessel import Vessel
+
+__all__ = ["LANDING_AREA_HALF_WIDTH_M", "Touchdown", "TouchdownLimits", "evaluate_touchdown", "gear_clearance_m",
+           "leg_tips_world", "over_landing_area"]  # fmt: skip
 
 LANDING_AREA_HALF_WIDTH_M = 1.0
 """Half the side of the square landing area around the pad centre, m (contact is detected inside it)."""
 
 
-@dataclass(frozen=True)
+@config
 class TouchdownLimits:
     """The success envelope (SI, rad)."""
 
-    deviation_m: float = 0.05
-    attitude_error_rad: float = math.radians(10.0)
-    normal_speed_mps: float = 1.0
+    deviation_m: Positive = 0.05
+    attitude_error_rad: Positive = math.radians(10.0)
+    normal_speed_mps: Positive = 1.0
 
 
 @dataclass(frozen=True)
@@ -52,9 +58,15 @@ class Touchdown:
     failed_on: tuple[str, ...]
 
 
-def gear_clearance_m(quad: Quadrotor, state: np.ndarray, pad_position_m: np.ndarray, deck_normal: np.ndarray) -> float:
+def leg_tips_world(vehicle: VehicleModel, body: RigidBodyState) -> np.ndarray:
+    """World positions (4, 3), m, of the landing-gear tips."""
+    return body.position_m + np.asarray(vehicle.leg_tips_body_m, float) @ quat_to_matrix(body.quaternion).T
+
+
+def gear_clearance_m(vehicle: VehicleModel, body: RigidBodyState, pad_position_m: np.ndarray,
+                     deck_normal: np.ndarray) -> float:  # fmt: skip
     """Lowest leg tip's height above the deck plane, m (negative: through it)."""
-    tips = quad.leg_tips_world(state)
+    tips = leg_tips_world(vehicle, body)
     return float(np.min((tips - pad_position_m) @ deck_normal))
 
 
@@ -69,25 +81,24 @@ def over_landing_area(position_m: np.ndarray, pad_position_m: np.ndarray, deck_r
 
 
 def evaluate_touchdown(
-    quad: Quadrotor,
     vessel: Vessel,
     pad_offset_body_m: np.ndarray,
     t_s: float,
-    state: np.ndarray,
+    body: RigidBodyState,
     limits: TouchdownLimits = TouchdownLimits(),
 ) -> Touchdown:
-    """Metrics of a touchdown at ``t_s`` with the UAV in ``state`` (interpolated to the contact)."""
+    """Metrics of a touchdown at ``t_s`` with the UAV in ``body`` (interpolated to the contact)."""
     pad = vessel.point(np.array([t_s]), pad_offset_body_m)
     rot_deck = pad.rotation[0]
     normal = rot_deck[:, 2]
-    rel = state[POSITION] - pad.position[0]
+    rel = body.position_m - pad.position[0]
     rel_deck = rot_deck.T @ rel
     deviation = float(math.hypot(rel_deck[0], rel_deck[1]))
-    body_z = rotation_matrix(state[QUATERNION])[:, 2]
+    body_z = quat_to_matrix(body.quaternion)[:, 2]
     attitude = float(math.acos(min(1.0, max(-1.0, float(body_z @ normal)))))
     under = np.asarray(pad_offset_body_m, float) + np.array([rel_deck[0], rel_deck[1], 0.0])
     deck_v = vessel.point(np.array([t_s]), under).velocity[0]
-    v_rel = state[VELOCITY] - deck_v
+    v_rel = body.velocity_mps - deck_v
     normal_speed = float(-(v_rel @ normal))
     tangential = float(np.linalg.norm(v_rel + normal_speed * normal))
     on_area = bool(max(abs(rel_deck[0]), abs(rel_deck[1])) <= LANDING_AREA_HALF_WIDTH_M)

@@ -1,12 +1,17 @@
-"""One landing trial: the world, the plant and its sensors in closed loop with the onboard stack.
+"""One landing trial: the world, a plant and its sensors in closed loop with a landing stack.
+
+:func:`simulate` is the loop, with every part handed in: a
+:class:`~specfuse.core.interfaces.Plant`, a :class:`~specfuse.core.interfaces.SensorSuite` and a
+:class:`~specfuse.core.interfaces.LandingStack` in a :class:`~specfuse.world.build.World`.
+:func:`run_trial` builds the usual parts from a :class:`TrialConfig` and calls it.
 
 Timeline (world time): the deck sensor has streamed for ``warmup_s`` before take-off, so the
 predictor starts the flight with that much history (it runs on the ship's computer from
 power-on). The UAV starts hovering ``start_offset_m`` from the pad (vessel axes: astern,
 port, up) moving with the vessel, and flies until touchdown, ``max_flight_s``, a crash, or a
 latched battery fail-safe. Deck samples reach the stack ``link_latency_s`` after they are
-taken. Every 20 ms the sensors sample the truth, the stack computes motor commands and the
-plant integrates them; after each step the leg tips are checked against the deck plane.
+taken. Every control period the sensors sample the truth, the stack computes motor commands and
+the plant integrates them; after each step the leg tips are checked against the deck plane.
 
 Pad truth on the control grid is computed once for the whole flight (one vectorised call).
 """
@@ -17,21 +22,31 @@ import math
 import resource
 import time
 from dataclasses import dataclass, field, replace
+from enum import Enum
+from typing import Annotated
 
 import numpy as np
+from pydantic import Field
 
-from specfuse.control.stack import MATCHED_PHASES, OnboardStack, StackConfig
-from specfuse.control.supervisor import Phase
-from specfuse.errors import InputError
-from specfuse.predict.deck import DeckGeometry
+from specfuse.control.supervisor import Phase, Rule
+from specfuse.core.config import NonNegative, Positive, config
+from specfuse.core.interfaces import LandingStack, Plant, SensorSuite
 from specfuse.scenario import Scenario
 from specfuse.sim.faults import Faults, ListingVessel
 from specfuse.sim.touchdown import Touchdown, TouchdownLimits, evaluate_touchdown, gear_clearance_m, over_landing_area
-from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, X40, Quadrotor, QuadrotorParams
+from specfuse.stack.compose import build_stack
+from specfuse.stack.config import StackConfig
+from specfuse.stack.onboard import MATCHED_PHASES
+from specfuse.vehicle.quadrotor import X40, Quadrotor, QuadrotorParams
 from specfuse.vehicle.sensors import UavSensors, UavSensorSpec
 from specfuse.world.build import World, build_world
 from specfuse.world.vessel import DeckState
 from specfuse.world.wind import Gust
+
+__all__ = [
+    "MAX_FLIGHT_S", "PRIME_S", "WORLD_FLIGHT_S", "Outcome", "TrialConfig", "TrialLog", "TrialOptions", "TrialResult",
+    "TrialSeeds", "run_trial", "simulate",
+]  # fmt: skip
 
 _BATTERY_NOISE_V = 0.02
 WORLD_FLIGHT_S = 605.0
@@ -47,38 +62,78 @@ _HOVER_END_S = 3.0
 """A latched battery fail-safe ends the trial after this long in hover (the outcome is known)."""
 
 
-@dataclass(frozen=True)
+@config
+class TrialOptions:
+    """How a trial is flown, whatever the parts: the timeline, the start and the patience (SI).
+
+    ``start_fix_noise_m`` is the noise (per axis) of the position fix the stack starts from.
+    ``realtime`` paces the flight to the wall clock (each cycle starts no earlier than its simulated
+    time): background work, such as the SVR's refits, then competes with the control cycle as on a
+    vehicle, not several times as often as in a simulation run as fast as it can.
+    """
+
+    dt_s: Positive = 0.02
+    warmup_s: Annotated[float, Field(ge=0, le=3600)] = 300.0
+    max_flight_s: Annotated[float, Field(gt=0, le=WORLD_FLIGHT_S - 5.0)] = MAX_FLIGHT_S
+    start_offset_m: tuple[float, float, float] = (-6.0, 2.0, 4.0)
+    link_latency_s: Annotated[float, Field(ge=0, le=1)] = 0.05
+    realtime: bool = False
+    start_fix_noise_m: NonNegative = 0.02
+
+
+@config
 class TrialConfig:
-    """One trial: the scenario, the seed, the stack and the faults."""
+    """One simulated trial: the scenario, the seed, the stack, the vehicle and its sensors, the faults."""
 
     scenario: Scenario
-    seed: int
-    stack: StackConfig = field(default_factory=StackConfig)
-    sensors: UavSensorSpec = field(default_factory=UavSensorSpec)
+    seed: Annotated[int, Field(ge=0)]
+    stack: StackConfig = StackConfig()
+    sensors: UavSensorSpec = UavSensorSpec()
     vehicle: QuadrotorParams = X40
-    faults: Faults = field(default_factory=Faults)
-    limits: TouchdownLimits = field(default_factory=TouchdownLimits)
-    warmup_s: float = 300.0
-    max_flight_s: float = MAX_FLIGHT_S
+    faults: Faults = Faults()
+    limits: TouchdownLimits = TouchdownLimits()
+    warmup_s: Annotated[float, Field(ge=0, le=3600)] = 300.0
+    max_flight_s: Annotated[float, Field(gt=0, le=WORLD_FLIGHT_S - 5.0)] = MAX_FLIGHT_S
     start_offset_m: tuple[float, float, float] = (-6.0, 2.0, 4.0)
-    link_latency_s: float = 0.05
+    link_latency_s: Annotated[float, Field(ge=0, le=1)] = 0.05
     realtime: bool = False
-    """Pace the flight to the wall clock (each cycle starts no earlier than its simulated time):
-    background work, such as the SVR's refits every 2 s, then competes with the control cycle as
-    on a vehicle rather than ~5x more often, as in a simulation run as fast as it can."""
 
-    def __post_init__(self) -> None:
-        checks = (("warmup_s", self.warmup_s, 0.0 <= self.warmup_s <= 3600.0, "in [0, 3600]"),
-                  ("max_flight_s", self.max_flight_s, 0.0 < self.max_flight_s <= WORLD_FLIGHT_S - 5.0, "in (0, 600]"),
-                  ("link_latency_s", self.link_latency_s, 0.0 <= self.link_latency_s <= 1.0, "in [0, 1]"))  # fmt: skip
-        for name, value, ok, rule in checks:
-            if not (math.isfinite(value) and ok):
-                raise InputError(f"trial: {name}={value!r} is invalid; it must be {rule}")
+    @property
+    def options(self) -> TrialOptions:
+        """The timeline, start and patience of this trial for :func:`simulate`."""
+        return TrialOptions(self.stack.dt_s, self.warmup_s, self.max_flight_s, self.start_offset_m,
+                            self.link_latency_s, self.realtime, self.sensors.gnss_noise_m)  # fmt: skip
+
+
+class Outcome(str, Enum):
+    """How a trial ended (the string values appear in results)."""
+
+    LANDED = "landed"
+    LANDED_OUTSIDE = "landed outside the envelope"
+    CRASH = "crash"
+    TIMEOUT = "timeout"
+    HOVER = "hover"
+    HOVER_BATTERY = "hover (battery)"
+    WAVE_OFF = "wave_off"
+    HOLD = "hold"
+
+
+@dataclass(frozen=True)
+class TrialSeeds:
+    """The independent random streams of one trial, from its seed: the UAV's sensors, its start fix, the battery reading."""
+
+    sensors: np.random.SeedSequence
+    start: np.random.SeedSequence
+    battery: np.random.SeedSequence
+
+    @classmethod
+    def of(cls, seed: int) -> TrialSeeds:
+        return cls(*np.random.SeedSequence([seed, 0x5F]).spawn(3))
 
 
 @dataclass(frozen=True)
 class TrialLog:
-    """Time series of a trial on the control grid (truth unless named ``est``)."""
+    """Time series of a trial on the control grid (truth unless named ``est``), world ENU, m."""
 
     t_s: np.ndarray
     uav_m: np.ndarray
@@ -88,13 +143,29 @@ class TrialLog:
     phase: tuple[str, ...]
     p_conf: np.ndarray
 
+    def to_pandas(self):
+        """The log as a pandas DataFrame, one row per control cycle."""
+        import pandas as pd
+
+        columns: dict[str, object] = {"t_s": self.t_s}
+        for name, values in (("uav", self.uav_m), ("uav_est", self.uav_est_m), ("pad", self.pad_m),
+                             ("reference", self.reference_m)):  # fmt: skip
+            for i, axis in enumerate("xyz"):
+                columns[f"{name}_{axis}_m"] = values[:, i] if len(values) else values
+        columns["phase"] = list(self.phase)
+        columns["p_conf"] = self.p_conf
+        return pd.DataFrame(columns)
+
 
 @dataclass(frozen=True)
 class TrialResult:
-    """The outcome, its metrics and the log."""
+    """The outcome, its metrics and the log; ``t_start_s`` is the world time the flight began at."""
 
-    config: TrialConfig
-    outcome: str
+    scenario: str
+    method: str
+    seed: int
+    t_start_s: float
+    outcome: Outcome
     touchdown: Touchdown | None
     landing_time_s: float | None
     prediction_error_cm: float | None
@@ -114,11 +185,11 @@ class TrialResult:
         td = self.touchdown
         rnd = lambda v, n=3: None if v is None else round(float(v), n)  # noqa: E731
         return {
-            "scenario": self.config.scenario.name,
-            "method": self.config.stack.method,
-            "seed": self.config.seed,
+            "scenario": self.scenario,
+            "method": self.method,
+            "seed": self.seed,
             "success": self.success,
-            "outcome": self.outcome,
+            "outcome": self.outcome.value,
             "failed_on": list(td.failed_on) if td else [],
             "landing_deviation_cm": rnd(td and td.deviation_m * 100.0, 2),
             "attitude_error_deg": rnd(td and math.degrees(td.attitude_error_rad), 2),
@@ -137,40 +208,58 @@ class TrialResult:
         }
 
 
-def _faulty_world(config: TrialConfig, duration_s: float) -> World:
-    world = build_world(config.scenario, config.seed, duration_s)
-    f = config.faults
-    if f.deck_list_rad:
-        vessel = ListingVessel(world.vessel, f.deck_list_rad, config.warmup_s + f.deck_list_start_s, f.deck_list_ramp_s)
+def _with_faults(world: World, faults: Faults, t_start_s: float) -> World:
+    """The world with the faults that belong to it (a listing deck) applied."""
+    if faults.deck_list_rad:
+        vessel = ListingVessel(world.vessel, faults.deck_list_rad, t_start_s + faults.deck_list_start_s,
+                               faults.deck_list_ramp_s)  # fmt: skip
         world = replace(world, vessel=vessel)
     return world
 
 
 def run_trial(config: TrialConfig) -> TrialResult:
-    """Simulate one landing trial (deterministic for a given config)."""
+    """Simulate one landing trial with the usual parts (deterministic for a given config)."""
     wall0 = time.perf_counter()
-    world = _faulty_world(config, config.warmup_s + WORLD_FLIGHT_S)
-    quad = Quadrotor(config.vehicle)
-    geometry = DeckGeometry(world.pad_offset_m, world.imu_offset_m)
-    stack = OnboardStack(config.stack, quad, config.scenario.deck_imu, geometry,
-                         np.asarray(config.sensors.camera_offset_body_m))  # fmt: skip
+    world = build_world(config.scenario, config.seed, config.warmup_s + WORLD_FLIGHT_S)
+    plant = Quadrotor(config.vehicle)
+    stack = build_stack(config.stack, config.vehicle.vehicle, world.deck_sensor, world.deck_geometry,
+                        config.sensors.camera_offset_body_m)  # fmt: skip
+    sensors = UavSensors(config.sensors, np.random.default_rng(TrialSeeds.of(config.seed).sensors), config.stack.dt_s)
     try:
-        return _fly(config, world, quad, stack, wall0)
+        return simulate(world, plant, stack, sensors, seed=config.seed, faults=config.faults, limits=config.limits,
+                        options=config.options, method=config.stack.method, wall_start=wall0)  # fmt: skip
     finally:
         stack.close()
 
 
-def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack, wall0: float) -> TrialResult:
-    """The trial's timeline (module docstring) with the stack built."""
-    dt = config.stack.dt_s
-    steps = int(round(config.max_flight_s / dt))
-    t_start = config.warmup_s
-    sensor_seed, start_seed, battery_seed = np.random.SeedSequence([config.seed, 0x5F]).spawn(3)
-    sensors = UavSensors(config.sensors, np.random.default_rng(sensor_seed), dt)
-    battery_rng = np.random.default_rng(battery_seed)
+def simulate(
+    world: World,
+    plant: Plant,
+    stack: LandingStack,
+    sensors: SensorSuite,
+    *,
+    seed: int,
+    faults: Faults = Faults(),
+    limits: TouchdownLimits = TouchdownLimits(),
+    options: TrialOptions = TrialOptions(),
+    method: str = "custom",
+    wall_start: float | None = None,
+) -> TrialResult:
+    """Fly one trial (the module docstring's timeline) with these parts; the stack is left open for the caller.
+
+    ``seed`` draws the start fix's and the battery reading's noise (:class:`TrialSeeds`; the sensors
+    carry their own generator); ``method`` names the landing system in the result.
+    """
+    wall0 = time.perf_counter() if wall_start is None else wall_start
+    dt = options.dt_s
+    steps = int(round(options.max_flight_s / dt))
+    t_start = options.warmup_s
+    world = _with_faults(world, faults, t_start)
+    streams = TrialSeeds.of(seed)
+    battery_rng = np.random.default_rng(streams.battery)
 
     deck = world.deck_imu()
-    arrive = deck.t + config.link_latency_s
+    arrive = deck.t + options.link_latency_s
     k_deck = int(np.searchsorted(arrive, t_start, side="right"))
     # The last PRIME_S before take-off also go through the velocity matcher, one cycle at a time.
     n_prime = int(round(min(PRIME_S, t_start) / dt))
@@ -178,26 +267,26 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
     for tick in t_start - dt * np.arange(n_prime, 0, -1):
         k = int(np.searchsorted(arrive, tick, side="right"))
         for i in range(fed, k):
-            stack.feed_deck(float(deck.t[i]), deck.values[i])
+            stack.feed_deck(deck.sample(i))
         fed = k
         stack.observe_pad(float(tick))
     for i in range(fed, k_deck):
-        stack.feed_deck(float(deck.t[i]), deck.values[i])
+        stack.feed_deck(deck.sample(i))
     warmup_wall = time.perf_counter() - wall0
 
     grid = t_start + np.arange(steps + 1) * dt
     pad_truth = world.pad(grid)
     heading = world.vessel.heading_rad
     c, s = math.cos(heading), math.sin(heading)
-    ox, oy, oz = config.start_offset_m
+    ox, oy, oz = options.start_offset_m
     start = pad_truth.position[0] + np.array([c * ox - s * oy, s * ox + c * oy, oz])
-    state = quad.hover_state(start, yaw_rad=heading, soc=config.faults.battery_soc)
-    state[VELOCITY] = world.vessel.speed_mps * np.array([c, s, 0.0])
-    noisy_start = start + np.random.default_rng(start_seed).normal(0.0, config.sensors.gnss_noise_m, 3)
-    stack.start(t_start, noisy_start, state[VELOCITY], state[QUATERNION])
+    plant.reset(start, world.vessel.speed_mps * np.array([c, s, 0.0]), heading, faults.battery_soc)
+    body = plant.body
+    noisy_start = start + np.random.default_rng(streams.start).normal(0.0, options.start_fix_noise_m, 3)
+    stack.start(t_start, noisy_start, body.velocity_mps, body.quaternion)
+    vehicle = plant.vehicle
 
-    f = config.faults
-    trigger = Phase(f.trigger_phase)
+    trigger = Phase(faults.trigger_phase)
     gust: Gust | None = None
     tag_blackout_until = -math.inf
     triggered = False
@@ -213,29 +302,29 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
     timings: dict[str, list[float]] = {}
     forecasts: list[tuple[float, np.ndarray]] = []
     touchdown: Touchdown | None = None
-    outcome = "timeout"
+    outcome = Outcome.TIMEOUT
     battery_hover_since: float | None = None
     flight_wall0 = time.perf_counter()
     for k in range(steps):
         t = float(grid[k])
-        if config.realtime:
+        if options.realtime:
             time.sleep(max(0.0, flight_wall0 + k * dt - time.perf_counter()))
         normal = pad_truth.rotation[k][:, 2]
-        sf = quad.specific_force_body(state, wind_fn(np.array([t]), state[POSITION])[0])
-        frame = sensors.sample(t, state, sf, pad_truth.position[k], normal)
+        sf = plant.specific_force_body(wind_fn(np.array([t]), body.position_m)[0])
+        frame = sensors.sample(t, body, sf, pad_truth.position[k], normal)
         if t < tag_blackout_until:
             frame = replace(frame, tags=())
         k_end = int(np.searchsorted(arrive, t, side="right"))
-        samples = [(float(deck.t[i]), deck.values[i]) for i in range(k_deck, k_end)]
+        samples = [deck.sample(i) for i in range(k_deck, k_end)]
         k_deck = k_end
-        battery_v = quad.battery_voltage_v(state) + float(battery_rng.normal(0.0, _BATTERY_NOISE_V))
+        battery_v = plant.battery_voltage_v() + float(battery_rng.normal(0.0, _BATTERY_NOISE_V))
         out = stack.cycle(t, frame, samples, battery_v)
         for name, value in out.timings_ms.items():
             timings.setdefault(name, []).append(value)
         if out.pad_forecast_1s_m is not None:
             forecasts.append((t + 1.0, out.pad_forecast_1s_m))
-        log_uav.append(state[POSITION].copy())
-        log_est.append(stack.estimator.estimate.position_m)
+        log_uav.append(body.position_m)
+        log_est.append(out.estimated_position_m)
         log_ref.append(out.reference_m)
         log_phase.append(out.phase.value)
         log_conf.append(out.p_conf)
@@ -244,38 +333,42 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
             final_refs.append((out.reference_times_s[ahead], out.reference_velocity_mps[ahead], out.unmatched_velocity_mps[ahead]))
         if out.phase is trigger and not triggered:
             triggered = True
-            if f.gust_peak_mps:
-                direction = config.scenario.wind.direction_deg * math.pi / 180.0
-                direction = direction if f.gust_direction_rad is None else f.gust_direction_rad
-                gust = Gust(t + f.gust_delay_s, f.gust_duration_s, f.gust_peak_mps, direction)
-            if f.tag_loss_s:
-                tag_blackout_until = t + f.tag_loss_s
+            if faults.gust_peak_mps:
+                direction = world.scenario.wind.direction_deg * math.pi / 180.0
+                direction = direction if faults.gust_direction_rad is None else faults.gust_direction_rad
+                gust = Gust(t + faults.gust_delay_s, faults.gust_duration_s, faults.gust_peak_mps, direction)
+            if faults.tag_loss_s:
+                tag_blackout_until = t + faults.tag_loss_s
 
-        nxt = quad.step(state, out.motor_thrusts_n, dt, wind_fn, t)
-        c0 = gear_clearance_m(quad, state, pad_truth.position[k], normal)
-        c1 = gear_clearance_m(quad, nxt, pad_truth.position[k + 1], pad_truth.rotation[k + 1][:, 2])
-        if c1 <= 0.0 and over_landing_area(nxt[POSITION], pad_truth.position[k + 1], pad_truth.rotation[k + 1]):
+        plant.step(out.motor_thrusts_n, dt, wind_fn, t)
+        nxt = plant.body
+        c0 = gear_clearance_m(vehicle, body, pad_truth.position[k], normal)
+        c1 = gear_clearance_m(vehicle, nxt, pad_truth.position[k + 1], pad_truth.rotation[k + 1][:, 2])
+        if c1 <= 0.0 and over_landing_area(nxt.position_m, pad_truth.position[k + 1], pad_truth.rotation[k + 1]):
             frac = min(max(c0 / (c0 - c1), 0.0), 1.0) if c0 > c1 else 1.0
-            contact = state + frac * (nxt - state)
-            contact[QUATERNION] /= np.linalg.norm(contact[QUATERNION])
-            touchdown = evaluate_touchdown(quad, world.vessel, world.pad_offset_m, t + frac * dt, contact, config.limits)
-            stack.supervisor.land(touchdown.t_s, "gear on deck")
-            outcome = "landed" if touchdown.success else "landed outside the envelope"
+            contact = body.toward(nxt, frac)
+            touchdown = evaluate_touchdown(world.vessel, world.pad_offset_m, t + frac * dt, contact, limits)
+            stack.touched_down(touchdown.t_s, "gear on deck")
+            outcome = Outcome.LANDED if touchdown.success else Outcome.LANDED_OUTSIDE
             break
-        state = nxt
-        _, qx, qy, _ = state[QUATERNION]
+        body = nxt
+        _, qx, qy, _ = body.quaternion.tolist()
         upright = 1.0 - 2.0 * (qx * qx + qy * qy)  # body z . world z
-        if upright < 0.0 or not np.isfinite(state).all():
-            outcome = "crash"
+        finite = all(np.isfinite(v).all() for v in (body.position_m, body.velocity_mps, body.quaternion,
+                                                    body.body_rate_radps))  # fmt: skip
+        if upright < 0.0 or not finite:
+            outcome = Outcome.CRASH
             break
-        if out.phase is Phase.HOVER and stack.supervisor.events and "battery" in stack.supervisor.events[-1].reason:
+        events = stack.events
+        if out.phase is Phase.HOVER and events and events[-1].rule is Rule.BATTERY:
             battery_hover_since = t if battery_hover_since is None else battery_hover_since
             if t - battery_hover_since >= _HOVER_END_S:
-                outcome = "hover (battery)"
+                outcome = Outcome.HOVER_BATTERY
                 break
     else:
-        final = stack.supervisor.phase
-        outcome = final.value if final in (Phase.HOVER, Phase.WAVE_OFF) else "timeout"
+        final = stack.phase
+        outcome = {Phase.HOVER: Outcome.HOVER, Phase.WAVE_OFF: Outcome.WAVE_OFF, Phase.HOLD: Outcome.HOLD}.get(
+            final, Outcome.TIMEOUT)
 
     n_log = len(log_uav)
     pred_err = None
@@ -286,7 +379,8 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
         est = np.array([p for _, p in forecasts])[keep]
         if len(est):
             pred_err = float(np.mean(np.linalg.norm(est - truth, axis=1)) * 100.0)
-    timings.update({name: v for name, v in stack.planner_ms.items() if v})  # the planner's own calls
+    report = stack.report()
+    timings.update({name: list(v) for name, v in report.planner_ms.items() if v})  # the planner's own calls
     summary = {
         name: {"median": round(float(np.median(v)), 4), "p99": round(float(np.percentile(v, 99)), 4)}
         for name, v in timings.items()
@@ -294,17 +388,20 @@ def _fly(config: TrialConfig, world: World, quad: Quadrotor, stack: OnboardStack
     log = TrialLog(grid[:n_log], np.array(log_uav), np.array(log_est), pad_truth.position[:n_log], np.array(log_ref),
                    tuple(log_phase), np.array(log_conf))  # fmt: skip
     return TrialResult(
-        config=config,
+        scenario=world.scenario.name,
+        method=method,
+        seed=seed,
+        t_start_s=t_start,
         outcome=outcome,
         touchdown=touchdown,
         landing_time_s=None if touchdown is None else touchdown.t_s - t_start,
         prediction_error_cm=pred_err,
-        events=tuple(e.to_dict() for e in stack.supervisor.events),
+        events=tuple(e.to_dict() for e in stack.events),
         cycle_ms=summary,
         wall_s=time.perf_counter() - wall0,
         warmup_wall_s=warmup_wall,
         log=log,
-        velocity_matching=_matching_summary(stack, pad_truth, final_refs),
+        velocity_matching=_matching_summary(report, pad_truth, final_refs),
     )
 
 
@@ -313,7 +410,7 @@ _MATCHED_AHEAD_S = 0.5
 correction is zero at the first state, where its prediction is anchored on the latest observation)."""
 
 
-def _matching_summary(stack: OnboardStack, pad_truth: DeckState, final_refs: list) -> dict | None:
+def _matching_summary(report, pad_truth: DeckState, final_refs: list) -> dict | None:
     """The velocity matcher at the end of the flight (the SVR's weight, both RMS errors against the
     nowcast) and, against the truth, the reference velocity's tangential error over the final approach.
 
@@ -326,11 +423,11 @@ def _matching_summary(stack: OnboardStack, pad_truth: DeckState, final_refs: lis
     interpolated linearly (at 20 ms a relative error of about 1e-4 for 4-8 s waves); reference states
     past the grid's end are left out.
     """
-    m = stack.matcher
-    if m is None:
+    if report.svr_rmse_mps is None:
         return None
-    forecast, svr = m.rmse_mps
-    out = {"svr_weight": round(m.weight, 3), "forecast_rmse_mps": round(forecast, 4), "svr_rmse_mps": round(svr, 4)}
+    forecast, svr = report.svr_rmse_mps
+    out = {"svr_weight": round(report.svr_weight, 3), "forecast_rmse_mps": round(forecast, 4),
+           "svr_rmse_mps": round(svr, 4)}  # fmt: skip
     if final_refs:
         times, matched, plain = (np.concatenate(parts) for parts in zip(*final_refs))
         inside = times <= pad_truth.t[-1]

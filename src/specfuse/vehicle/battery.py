@@ -14,14 +14,15 @@ and ageing are not modelled.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.errors import InputError
+from specfuse.core.config import Positive, PositiveInt, config
+
+__all__ = ["LIPO_6S_5000MAH", "LiPoBattery", "rotor_power_w"]
 
 
-@dataclass(frozen=True)
+@config
 class LiPoBattery:
     """Parameters of a series LiPo pack; the methods are pure functions of ``(soc, current)``.
 
@@ -41,26 +42,20 @@ class LiPoBattery:
         the curve between breakpoints is linear.
     """
 
-    cells_series: int
-    capacity_ah: float
-    internal_resistance_ohm: float
+    cells_series: PositiveInt
+    capacity_ah: Positive
+    internal_resistance_ohm: Positive
     soc_points: tuple[float, ...]
-    cell_ocv_v: tuple[float, ...]
+    cell_ocv_v: tuple[Positive, ...]
 
     def __post_init__(self) -> None:
-        if self.cells_series < 1:
-            raise InputError(f"battery: cells_series={self.cells_series!r} is invalid; it must be >= 1")
-        for name in ("capacity_ah", "internal_resistance_ohm"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f"battery: {name}={value!r} is invalid; it must be finite and > 0")
         soc, ocv = np.asarray(self.soc_points, float), np.asarray(self.cell_ocv_v, float)
-        if soc.ndim != 1 or soc.shape != ocv.shape or soc.size < 2:
-            raise InputError("battery: soc_points and cell_ocv_v must be two equal-length lists (>= 2 values)")
+        if soc.shape != ocv.shape or soc.size < 2:
+            raise ValueError("soc_points and cell_ocv_v must be two equal-length lists (>= 2 values)")
         if soc[0] != 0.0 or soc[-1] != 1.0 or np.any(np.diff(soc) <= 0.0):
-            raise InputError(f"battery: soc_points={self.soc_points!r} must rise strictly from 0 to 1")
-        if not np.all(np.isfinite(ocv)) or ocv[0] <= 0.0 or np.any(np.diff(ocv) <= 0.0):
-            raise InputError(f"battery: cell_ocv_v={self.cell_ocv_v!r} must be positive and rise strictly")
+            raise ValueError(f"soc_points={self.soc_points!r} must rise strictly from 0 to 1")
+        if np.any(np.diff(ocv) <= 0.0):
+            raise ValueError(f"cell_ocv_v={self.cell_ocv_v!r} must rise strictly")
 
     def open_circuit_voltage(self, soc: float | np.ndarray) -> float | np.ndarray:
         """Pack open-circuit voltage, V, at state of charge ``soc`` (clamped to ``[0, 1]``)."""

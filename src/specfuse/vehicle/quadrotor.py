@@ -1,6 +1,9 @@
 """Quadrotor plant: 6-DoF rigid body, first-order motors, rotor and body drag, battery, in the wind.
 
-Frames and units follow :mod:`specfuse.conventions`: world ENU, body FLU, quaternion
+:class:`QuadrotorDynamics` is the physics as pure functions of an 18-element state vector;
+:class:`Quadrotor` holds one such state and is the simulator's :class:`~specfuse.core.interfaces.Plant`.
+
+Frames and units follow :mod:`specfuse.core.conventions`: world ENU, body FLU, quaternion
 ``(w, x, y, z)`` rotating body vectors into the world, SI units.
 
 Geometry (X frame, seen from above)
@@ -19,8 +22,8 @@ Dynamics
     ``D_b,i = -(c1_i + c2_i |v_a|) v_a,b,i`` on the air-relative velocity ``v_a = v - wind``
     (``v_a,b`` its body components). Each motor's thrust follows its clipped command through
     ``tau dT/dt = T_cmd - T``. Rotor gyroscopic moments, rotational aerodynamic damping,
-    ground effect and contact forces are not modelled (touchdown is detected from
-    :meth:`Quadrotor.leg_tips_world` by the caller).
+    ground effect and contact forces are not modelled (touchdown is detected from the leg tips
+    by the caller).
 
 Integration
     Commands are held over one control period (zero-order hold), so the motor lag is solved
@@ -35,14 +38,21 @@ Integration
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.conventions import AIR_DENSITY_KGPM3, GRAVITY_MPS2
-from specfuse.errors import InputError
+from specfuse.core.config import NonNegative, Positive, Unit, config
+from specfuse.core.conventions import AIR_DENSITY_KGPM3, GRAVITY_MPS2
+from specfuse.core.geometry import quat_elements, quat_from_yaw, quat_to_matrix
+from specfuse.core.interfaces import WindModel
+from specfuse.core.messages import RigidBodyState
+from specfuse.core.params import VehicleModel
 from specfuse.vehicle.battery import LIPO_6S_5000MAH, LiPoBattery, rotor_power_w
+
+__all__ = [
+    "BODY_RATE", "MIN_RATE_HZ", "MOTOR_THRUST", "POSITION", "QUATERNION", "SOC", "STATE_SIZE", "VELOCITY", "X40",
+    "Quadrotor", "QuadrotorDynamics", "QuadrotorParams", "rigid_body_state",
+]  # fmt: skip
 
 POSITION = slice(0, 3)
 """State indices of the position, m, world ENU."""
@@ -62,41 +72,23 @@ STATE_SIZE = 18
 MIN_RATE_HZ = 200.0
 """Lowest accepted RK4 substep rate, Hz."""
 
-WindFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
-"""``wind(t (m,) s, pos (3,) m) -> (m, 3)`` world wind, m/s: a :class:`~specfuse.world.wind.WindField`."""
-
-_MOTOR_XY_SIGN = np.array([[1.0, -1.0, -1.0, 1.0], [1.0, 1.0, -1.0, -1.0]])
-"""Signs of the motors' body ``x`` (row 0) and ``y`` (row 1) coordinates, each ``arm_length_m / sqrt(2)``."""
-_YAW_SIGN = np.array([-1.0, 1.0, -1.0, 1.0])
-"""Yaw moment per unit ``k_m T`` of each motor (reaction to its spin: 0, 2 counter-clockwise)."""
 
 
-@dataclass(frozen=True)
+@config
 class QuadrotorParams:
-    """Physical parameters of the quadrotor; no field has a default (see :data:`X40` for a preset).
+    """Physical parameters of the simulated quadrotor; no field has a default (see :data:`X40` for a preset).
 
     Attributes
     ----------
-    mass_kg : float
-        Take-off mass including the battery, kg.
-    inertia_kgm2 : tuple of float
-        Principal moments of inertia ``(Ixx, Iyy, Izz)`` about the body FLU axes at the CG, kg m^2.
-    arm_length_m : float
-        Distance from the CG to each motor axis along the frame diagonals, m.
+    vehicle : VehicleModel
+        What the flight software knows: mass, inertia, X-frame arm length, motor thrust limit and lag,
+        rotor drag torque coefficient, landing-gear points.
     rotor_radius_m : float
         Propeller radius, m (the rotor disk area enters the power model).
-    motor_time_constant_s : float
-        First-order time constant from commanded to produced thrust, s.
-    thrust_max_n : float
-        Largest thrust of one motor, N (the smallest is 0).
-    yaw_moment_coeff_m : float
-        Rotor drag torque per newton of thrust, ``k_m``, N m/N.
     drag_linear_nspm : tuple of float
         Linear drag coefficients ``c1`` along body ``(x, y, z)``, N/(m/s).
     drag_quadratic_kgpm : tuple of float
         Quadratic drag coefficients ``c2 = rho Cd A / 2`` along body ``(x, y, z)``, N/(m/s)^2.
-    leg_tips_body_m : tuple of tuple of float
-        Four landing-gear contact points, body FLU relative to the CG, m.
     figure_of_merit : float
         Rotor figure of merit (ideal over actual hover power), in ``(0, 1]``.
     drive_efficiency : float
@@ -109,68 +101,40 @@ class QuadrotorParams:
         The flight battery.
     """
 
-    mass_kg: float
-    inertia_kgm2: tuple[float, float, float]
-    arm_length_m: float
-    rotor_radius_m: float
-    motor_time_constant_s: float
-    thrust_max_n: float
-    yaw_moment_coeff_m: float
-    drag_linear_nspm: tuple[float, float, float]
-    drag_quadratic_kgpm: tuple[float, float, float]
-    leg_tips_body_m: tuple[tuple[float, float, float], ...]
-    figure_of_merit: float
-    drive_efficiency: float
-    avionics_power_w: float
-    air_density_kgpm3: float
+    vehicle: VehicleModel
+    rotor_radius_m: Positive
+    drag_linear_nspm: tuple[NonNegative, NonNegative, NonNegative]
+    drag_quadratic_kgpm: tuple[NonNegative, NonNegative, NonNegative]
+    figure_of_merit: Unit
+    drive_efficiency: Unit
+    avionics_power_w: NonNegative
+    air_density_kgpm3: Positive
     battery: LiPoBattery
 
     def __post_init__(self) -> None:
-        def require(name: str, values: object, ok: Callable[[np.ndarray], np.ndarray], rule: str) -> None:
-            arr = np.asarray(values, dtype=float)
-            if not (np.all(np.isfinite(arr)) and np.all(ok(arr))):
-                raise InputError(f"quadrotor: {name}={values!r} is invalid; it must be {rule}")
-
-        positive = ("mass_kg", "arm_length_m", "rotor_radius_m", "motor_time_constant_s", "thrust_max_n",
-                    "yaw_moment_coeff_m", "air_density_kgpm3", "inertia_kgm2")  # fmt: skip
-        for name in positive:
-            require(name, getattr(self, name), lambda a: a > 0.0, "finite and > 0")
-        for name in ("avionics_power_w", "drag_linear_nspm", "drag_quadratic_kgpm"):
-            require(name, getattr(self, name), lambda a: a >= 0.0, "finite and >= 0")
-        for name in ("figure_of_merit", "drive_efficiency"):
-            require(name, getattr(self, name), lambda a: (a > 0.0) & (a <= 1.0), "in (0, 1]")
-        for name in ("inertia_kgm2", "drag_linear_nspm", "drag_quadratic_kgpm"):
-            if np.shape(getattr(self, name)) != (3,):
-                raise InputError(f"quadrotor: {name}={getattr(self, name)!r} must be three values (x, y, z)")
-        small, middle, large = sorted(self.inertia_kgm2)
-        if small + middle < large:
-            raise InputError(
-                f"quadrotor: inertia_kgm2={self.inertia_kgm2!r} is invalid; no rigid body has it "
-                "(the two smaller moments must add up to at least the largest)"
-            )
-        if np.shape(self.leg_tips_body_m) != (4, 3):
-            raise InputError(f"quadrotor: leg_tips_body_m={self.leg_tips_body_m!r} must be four (x, y, z) points")
-        require("leg_tips_body_m", self.leg_tips_body_m, np.isfinite, "finite")
-        if 2.0 * self.rotor_radius_m > math.sqrt(2.0) * self.arm_length_m:
-            raise InputError(
-                f"quadrotor: rotor_radius_m={self.rotor_radius_m!r} is invalid; adjacent propellers would "
-                f"overlap (it must be <= arm_length_m / sqrt(2) = {self.arm_length_m / math.sqrt(2.0):.4f} m)"
+        arm = self.vehicle.arm_length_m
+        if 2.0 * self.rotor_radius_m > math.sqrt(2.0) * arm:
+            raise ValueError(
+                f"rotor_radius_m={self.rotor_radius_m!r} is invalid; adjacent propellers would overlap "
+                f"(it must be <= arm_length_m / sqrt(2) = {arm / math.sqrt(2.0):.4f} m)"
             )
 
 
 X40 = QuadrotorParams(
-    mass_kg=1.8,
-    inertia_kgm2=(0.011, 0.011, 0.020),
-    arm_length_m=0.20,
+    vehicle=VehicleModel(
+        mass_kg=1.8,
+        inertia_kgm2=(0.011, 0.011, 0.020),
+        arm_length_m=0.20,
+        thrust_max_n=15.0,
+        motor_time_constant_s=0.04,
+        yaw_moment_coeff_m=0.016,
+        leg_tips_body_m=tuple(
+            (0.15 / math.sqrt(2.0) * sx, 0.15 / math.sqrt(2.0) * sy, -0.12) for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))
+        ),
+    ),
     rotor_radius_m=0.127,
-    motor_time_constant_s=0.04,
-    thrust_max_n=15.0,
-    yaw_moment_coeff_m=0.016,
     drag_linear_nspm=(0.20, 0.20, 0.10),
     drag_quadratic_kgpm=(0.025, 0.025, 0.05),
-    leg_tips_body_m=tuple(
-        (0.15 / math.sqrt(2.0) * sx, 0.15 / math.sqrt(2.0) * sy, -0.12) for sx, sy in _MOTOR_XY_SIGN.T.tolist()
-    ),
     figure_of_merit=0.55,
     drive_efficiency=0.75,
     avionics_power_w=20.0,
@@ -193,18 +157,6 @@ ESC and motor 75 % efficient, 20 W of avionics (a Jetson Orin NX class computer 
 """
 
 
-def rotation_matrix(quaternion: np.ndarray) -> np.ndarray:
-    """Rotation matrix ``R_WB`` (3, 3) of a unit quaternion ``(w, x, y, z)`` (body FLU to world ENU)."""
-    w, x, y, z = np.asarray(quaternion, dtype=float).tolist()
-    return np.array(
-        [
-            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
-        ]
-    )
-
-
 def _rigid_body_rates(s: list[float], u: list[float], k: tuple[float, ...]) -> list[float]:
     """Time derivative of ``s`` = (velocity, quaternion, body rate), 10 values (the position's is the velocity).
 
@@ -214,9 +166,7 @@ def _rigid_body_rates(s: list[float], u: list[float], k: tuple[float, ...]) -> l
     vx, vy, vz, qw, qx, qy, qz, p, q, r = s
     thrust, mx, my, mz, wx, wy, wz = u
     inv_m, g, ixx, iyy, izz, c1x, c1y, c1z, c2x, c2y, c2z = k
-    r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-    r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-    r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_elements(qw, qx, qy, qz)
     ax, ay, az = vx - wx, vy - wy, vz - wz  # air-relative velocity, world
     speed = math.sqrt(ax * ax + ay * ay + az * az)
     fx = -(c1x + c2x * speed) * (r00 * ax + r10 * ay + r20 * az)  # body-frame force, N
@@ -257,8 +207,14 @@ def _rk4_substep(
     return pos + s[:3] + [e / norm for e in s[3:7]] + s[7:]
 
 
-class Quadrotor:
-    """The quadrotor plant: mixer, state propagation, battery readings and landing-gear points.
+def rigid_body_state(state: np.ndarray) -> RigidBodyState:
+    """The pose and twist part of a state vector (18,), as copies."""
+    x = np.asarray(state, dtype=float)
+    return RigidBodyState(x[POSITION].copy(), x[VELOCITY].copy(), x[QUATERNION].copy(), x[BODY_RATE].copy())
+
+
+class QuadrotorDynamics:
+    """The quadrotor's physics on state vectors: mixer, propagation, battery readings, landing-gear points.
 
     Parameters
     ----------
@@ -266,26 +222,25 @@ class Quadrotor:
         Physical parameters (stored, never modified).
     rate_hz : float, optional
         RK4 substep rate, Hz, at least :data:`MIN_RATE_HZ`; each control period is split into
-        ``ceil(dt * rate_hz)`` equal substeps. Over 2 s of random differential thrust in a gusty
-        wind, 200 Hz ended 1.4e-8 m and 2.4e-8 m/s from a 6400 Hz integration (400 Hz: 9e-10 m),
-        so the default is the issue's floor of 200 Hz (four substeps per 50 Hz period).
+        ``ceil(dt * rate_hz)`` equal substeps (200 Hz ends 2 s of random differential thrust in a
+        gusty wind 1.4e-8 m from a 6400 Hz integration).
     """
 
     def __init__(self, params: QuadrotorParams, rate_hz: float = 200.0) -> None:
         if not (math.isfinite(rate_hz) and rate_hz >= MIN_RATE_HZ):
-            raise InputError(f"quadrotor: rate_hz={rate_hz!r} is invalid; it must be >= {MIN_RATE_HZ:g}")
+            raise ValueError(f"quadrotor: rate_hz={rate_hz!r} is invalid; it must be >= {MIN_RATE_HZ:g}")
         self._params = params
+        vehicle = params.vehicle
         self._rate_hz = float(rate_hz)
-        d = params.arm_length_m / math.sqrt(2.0) * _MOTOR_XY_SIGN  # motor (x, y) positions, m
-        self._alloc = np.vstack([np.ones(4), d[1], -d[0], params.yaw_moment_coeff_m * _YAW_SIGN])
+        self._alloc = vehicle.allocation_matrix()
         self._alloc_inv = np.linalg.inv(self._alloc)
-        self._legs = np.array(params.leg_tips_body_m, dtype=float)
+        self._legs = np.array(vehicle.leg_tips_body_m, dtype=float)
         self._disk_area_m2 = math.pi * params.rotor_radius_m**2
         self._schedules: dict[float, tuple[int, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._k = (
-            1.0 / params.mass_kg,
+            1.0 / vehicle.mass_kg,
             GRAVITY_MPS2,
-            *params.inertia_kgm2,
+            *vehicle.inertia_kgm2,
             *params.drag_linear_nspm,
             *params.drag_quadratic_kgpm,
         )
@@ -303,14 +258,10 @@ class Quadrotor:
     @property
     def hover_thrust_n(self) -> float:
         """Thrust of each motor in hover, ``m g / 4``, N."""
-        return self._params.mass_kg * GRAVITY_MPS2 / 4.0
+        return self._params.vehicle.hover_thrust_n
 
     def allocation_matrix(self) -> np.ndarray:
-        """Mixer ``A`` (4, 4): ``A @ T`` maps motor thrusts (N) to (collective N, roll, pitch, yaw N m).
-
-        Rows: ``sum T_i``; ``sum y_i T_i``; ``-sum x_i T_i``; ``k_m sum s_i T_i`` with ``(x_i, y_i)`` the
-        motor positions and ``s = (-1, 1, -1, 1)``.
-        """
+        """Mixer ``A`` (4, 4) of :meth:`~specfuse.core.params.VehicleModel.allocation_matrix`."""
         return self._alloc.copy()
 
     def motor_thrusts(self, thrust_n: float, moments_nm: np.ndarray) -> np.ndarray:
@@ -321,13 +272,13 @@ class Quadrotor:
         the axes is the attitude controller's job).
         """
         wrench = np.concatenate(([thrust_n], np.asarray(moments_nm, dtype=float).reshape(3)))
-        return np.clip(self._alloc_inv @ wrench, 0.0, self._params.thrust_max_n)
+        return np.clip(self._alloc_inv @ wrench, 0.0, self._params.vehicle.thrust_max_n)
 
     def hover_state(self, position_m: np.ndarray, yaw_rad: float = 0.0, soc: float = 1.0) -> np.ndarray:
         """State (18,) at rest, level, heading ``yaw_rad`` (rad), motors at hover thrust, at ``position_m`` (m)."""
         x = np.zeros(STATE_SIZE)
         x[POSITION] = np.asarray(position_m, dtype=float).reshape(3)
-        x[QUATERNION] = [math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)]
+        x[QUATERNION] = quat_from_yaw(yaw_rad)
         x[MOTOR_THRUST] = self.hover_thrust_n
         x[SOC] = soc
         return x
@@ -353,19 +304,19 @@ class Quadrotor:
         ``wind_mps`` (3,) is the world wind at the vehicle; gravity is not sensed.
         """
         p = self._params
-        rot = rotation_matrix(state[QUATERNION])
+        rot = quat_to_matrix(state[QUATERNION])
         air_body = rot.T @ (state[VELOCITY] - np.asarray(wind_mps, dtype=float))
         speed = float(np.linalg.norm(air_body))
         drag = -(np.asarray(p.drag_linear_nspm) + np.asarray(p.drag_quadratic_kgpm) * speed) * air_body
         drag[2] += float(np.sum(state[MOTOR_THRUST]))
-        return drag / p.mass_kg
+        return drag / p.vehicle.mass_kg
 
     def leg_tips_world(self, state: np.ndarray) -> np.ndarray:
         """World positions (4, 3), m, of the landing-gear tips in ``state``."""
-        return state[POSITION] + self._legs @ rotation_matrix(state[QUATERNION]).T
+        return state[POSITION] + self._legs @ quat_to_matrix(state[QUATERNION]).T
 
     def step(
-        self, state: np.ndarray, motor_commands_n: np.ndarray, dt_control: float, wind_fn: WindFn, t: float
+        self, state: np.ndarray, motor_commands_n: np.ndarray, dt_control: float, wind_fn: WindModel, t: float
     ) -> np.ndarray:
         """Propagate ``state`` over one control period holding the motor commands.
 
@@ -393,7 +344,7 @@ class Quadrotor:
         if x.shape != (STATE_SIZE,) or cmd.shape != (4,) or not np.isfinite(cmd).all():
             raise ValueError(f"quadrotor: step needs a ({STATE_SIZE},) state and four finite motor commands")
         n, offsets, lag, simpson = self._schedule(dt_control)
-        cmd = np.minimum(np.maximum(cmd, 0.0), self._params.thrust_max_n)
+        cmd = np.minimum(np.maximum(cmd, 0.0), self._params.vehicle.thrust_max_n)
         thrust = cmd + (x[MOTOR_THRUST] - cmd) * lag  # exact first-order response at every stage time
         wind = np.broadcast_to(np.asarray(wind_fn(t + offsets, x[POSITION]), dtype=float), (2 * n + 1, 3))
         inputs = np.hstack((thrust @ self._alloc.T, wind)).tolist()
@@ -416,9 +367,44 @@ class Quadrotor:
                 raise ValueError(f"quadrotor: dt_control={dt_control!r} must be finite and > 0")
             n = max(math.ceil(dt_control * self._rate_hz - 1e-9), 1)
             offsets = np.arange(2 * n + 1) * (0.5 * dt_control / n)
-            lag = np.exp(-offsets / self._params.motor_time_constant_s)[:, None]
+            lag = np.exp(-offsets / self._params.vehicle.motor_time_constant_s)[:, None]
             simpson = np.full(2 * n + 1, 2.0)
             simpson[1::2] = 4.0
             simpson[[0, -1]] = 1.0
             self._schedules[dt_control] = (n, offsets, lag, simpson / (6.0 * n))
         return self._schedules[dt_control]
+
+
+class Quadrotor:
+    """The simulated quadrotor as a :class:`~specfuse.core.interfaces.Plant`: one state, stepped in the wind."""
+
+    def __init__(self, params: QuadrotorParams, rate_hz: float = 200.0) -> None:
+        self.dynamics = QuadrotorDynamics(params, rate_hz)
+        self._x = self.dynamics.hover_state(np.zeros(3))
+
+    @property
+    def vehicle(self) -> VehicleModel:
+        return self.dynamics.params.vehicle
+
+    @property
+    def state_vector(self) -> np.ndarray:
+        """The full state (18,) (layout in the module docstring), a copy."""
+        return self._x.copy()
+
+    @property
+    def body(self) -> RigidBodyState:
+        return rigid_body_state(self._x)
+
+    def reset(self, position_m: np.ndarray, velocity_mps: np.ndarray, yaw_rad: float, battery_soc: float = 1.0) -> None:
+        """Level at ``position_m`` heading ``yaw_rad``, moving at ``velocity_mps``, motors at hover thrust."""
+        self._x = self.dynamics.hover_state(position_m, yaw_rad=yaw_rad, soc=battery_soc)
+        self._x[VELOCITY] = np.asarray(velocity_mps, dtype=float)
+
+    def step(self, motor_thrusts_n: np.ndarray, dt_s: float, wind: WindModel, t_s: float) -> None:
+        self._x = self.dynamics.step(self._x, motor_thrusts_n, dt_s, wind, t_s)
+
+    def specific_force_body(self, wind_mps: np.ndarray) -> np.ndarray:
+        return self.dynamics.specific_force_body(self._x, wind_mps)
+
+    def battery_voltage_v(self) -> float:
+        return self.dynamics.battery_voltage_v(self._x)

@@ -1,6 +1,6 @@
 """The UAV's onboard sensors, simulated from the true plant state: IMU with AHRS, RTK-GNSS, deck tag camera.
 
-Frames and units follow :mod:`specfuse.conventions` (world ENU, body FLU, quaternion ``(w, x, y, z)``
+Frames and units follow :mod:`specfuse.core.conventions` (world ENU, body FLU, quaternion ``(w, x, y, z)``
 rotating body vectors into the world, SI units).
 
 IMU and AHRS
@@ -35,28 +35,25 @@ Delivery
 from __future__ import annotations
 
 import math
-import numbers
 from collections import deque
-from collections.abc import Callable
-from dataclasses import dataclass, fields
 
 import numpy as np
 
-from specfuse.errors import InputError
-from specfuse.vehicle.quadrotor import BODY_RATE, POSITION, QUATERNION, VELOCITY
+from typing import Annotated
+
+from pydantic import Field
+
+from specfuse.core.config import NonNegative, Positive, config
+from specfuse.core.geometry import quat_elements
+from specfuse.core.messages import GnssSample, ImuSample, RigidBodyState, SensorFrame, TagSample
+
+__all__ = ["UavSensorSpec", "UavSensors"]
 
 _EPS_S = 1e-9
 """Tolerance on the control clock, s (cycle times are sums of floats)."""
 
 
-def _real(value: object, ok: Callable[[float], bool]) -> bool:
-    """Whether ``value`` is a finite real number (not a bool) that satisfies ``ok``."""
-    return (
-        isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value) and ok(float(value))
-    )
-
-
-@dataclass(frozen=True)
+@config
 class UavSensorSpec:
     """Noise, rates, latencies and geometry of the UAV's sensors; defaults a small RTK-GNSS quadrotor.
 
@@ -88,101 +85,33 @@ class UavSensorSpec:
         Camera optical centre relative to the centre of gravity, body FLU, m.
     """
 
-    imu_accel_noise_mps2: float = 0.05
-    imu_gyro_noise_radps: float = 0.005
-    imu_accel_bias_mps2: float = 0.02
-    imu_gyro_bias_radps: float = 0.002
-    ahrs_attitude_noise_rad: float = 0.003
-    gnss_rate_hz: float = 10.0
-    gnss_latency_s: float = 0.1
-    gnss_noise_m: float = 0.02
-    gnss_vertical_noise_m: float = 0.03
-    gnss_velocity_noise_mps: float = 0.05
-    tag_rate_hz: float = 30.0
-    tag_latency_s: float = 0.03
-    tag_fov_half_angle_rad: float = 0.70
-    tag_min_range_m: float = 0.08
-    tag_max_range_m: float = 12.0
-    tag_noise_base_m: float = 0.002
-    tag_noise_slope_1pm: float = 0.002
-    tag_dropout_probability: float = 0.05
+    imu_accel_noise_mps2: NonNegative = 0.05
+    imu_gyro_noise_radps: NonNegative = 0.005
+    imu_accel_bias_mps2: NonNegative = 0.02
+    imu_gyro_bias_radps: NonNegative = 0.002
+    ahrs_attitude_noise_rad: NonNegative = 0.003
+    gnss_rate_hz: Positive = 10.0
+    gnss_latency_s: NonNegative = 0.1
+    gnss_noise_m: NonNegative = 0.02
+    gnss_vertical_noise_m: NonNegative = 0.03
+    gnss_velocity_noise_mps: NonNegative = 0.05
+    tag_rate_hz: Positive = 30.0
+    tag_latency_s: NonNegative = 0.03
+    tag_fov_half_angle_rad: Annotated[float, Field(gt=0, le=math.pi)] = 0.70
+    tag_min_range_m: NonNegative = 0.08
+    tag_max_range_m: Positive = 12.0
+    tag_noise_base_m: NonNegative = 0.002
+    tag_noise_slope_1pm: NonNegative = 0.002
+    tag_dropout_probability: Annotated[float, Field(ge=0, lt=1)] = 0.05
     tag_outages_s: tuple[tuple[float, float], ...] = ()
     camera_offset_body_m: tuple[float, float, float] = (0.0, 0.0, -0.05)
 
     def __post_init__(self) -> None:
-        def bad(name: str, rule: str) -> InputError:
-            return InputError(f"uav sensors: {name}={getattr(self, name)!r} is invalid; it must be {rule}")
-
-        special = {"gnss_rate_hz", "tag_rate_hz", "tag_fov_half_angle_rad", "tag_max_range_m",
-                   "tag_dropout_probability", "tag_outages_s", "camera_offset_body_m"}  # fmt: skip
-        for f in fields(self):
-            if f.name not in special and not _real(getattr(self, f.name), lambda v: v >= 0.0):
-                raise bad(f.name, "finite and >= 0")
-        for name in ("gnss_rate_hz", "tag_rate_hz"):
-            if not _real(getattr(self, name), lambda v: v > 0.0):
-                raise bad(name, "finite and > 0")
-        if not _real(self.tag_fov_half_angle_rad, lambda v: 0.0 < v <= math.pi):
-            raise bad("tag_fov_half_angle_rad", "in (0, pi]")
-        if not _real(self.tag_max_range_m, lambda v: v > self.tag_min_range_m):
-            raise bad("tag_max_range_m", f"finite and > tag_min_range_m={self.tag_min_range_m!r}")
-        if not _real(self.tag_dropout_probability, lambda v: 0.0 <= v < 1.0):
-            raise bad("tag_dropout_probability", "in [0, 1)")
-        try:
-            windows = np.asarray(self.tag_outages_s, dtype=float).reshape(-1, 2)
-        except (TypeError, ValueError):
-            raise bad("tag_outages_s", "a sequence of (start, end) pairs in s") from None
-        if len(self.tag_outages_s) != windows.shape[0] or not (
-            np.isfinite(windows).all() and (windows[:, 0] < windows[:, 1]).all()
-        ):
-            raise bad("tag_outages_s", "a sequence of finite (start, end) pairs with start < end")
-        try:
-            offset = np.asarray(self.camera_offset_body_m, dtype=float)
-        except (TypeError, ValueError):
-            raise bad("camera_offset_body_m", "three finite values (x, y, z) in m") from None
-        if offset.shape != (3,) or not np.isfinite(offset).all():
-            raise bad("camera_offset_body_m", "three finite values (x, y, z) in m")
-
-
-@dataclass(frozen=True)
-class ImuSample:
-    """IMU/AHRS sample at ``t_s`` (s): accelerometer (3,) m/s^2, gyro (3,) rad/s, body FLU; AHRS quaternion (4,)."""
-
-    t_s: float
-    accel_body_mps2: np.ndarray
-    gyro_body_radps: np.ndarray
-    attitude_quat: np.ndarray
-
-
-@dataclass(frozen=True)
-class GnssSample:
-    """One GNSS fix captured at ``t_measured_s`` (s): position (3,) m and velocity (3,) m/s, world ENU."""
-
-    t_measured_s: float
-    position_m: np.ndarray
-    velocity_mps: np.ndarray
-
-
-@dataclass(frozen=True)
-class TagSample:
-    """One tag detection from the frame exposed at ``t_measured_s`` (s).
-
-    ``tag_in_camera_m`` (3,) is the pad centre relative to the camera's optical centre in body FLU
-    axes, m (noisy); ``range_m`` is its norm. World position of the pad:
-    ``position + R (camera_offset + tag_in_camera)``.
-    """
-
-    t_measured_s: float
-    tag_in_camera_m: np.ndarray
-    range_m: float
-
-
-@dataclass(frozen=True)
-class SensorFrame:
-    """What the onboard stack receives in one control cycle: this cycle's IMU sample and the delivered fixes."""
-
-    imu: ImuSample
-    gnss: tuple[GnssSample, ...]
-    tags: tuple[TagSample, ...]
+        if self.tag_max_range_m <= self.tag_min_range_m:
+            raise ValueError(f"tag_max_range_m={self.tag_max_range_m!r} is invalid; it must be > "
+                             f"tag_min_range_m={self.tag_min_range_m!r}")  # fmt: skip
+        if any(start >= end for start, end in self.tag_outages_s):
+            raise ValueError(f"tag_outages_s={self.tag_outages_s!r} is invalid; each window needs start < end")
 
 
 class UavSensors:
@@ -199,8 +128,8 @@ class UavSensors:
     """
 
     def __init__(self, spec: UavSensorSpec, rng: np.random.Generator, dt_control_s: float) -> None:
-        if not _real(dt_control_s, lambda v: v > 0.0):
-            raise InputError(f"uav sensors: dt_control_s={dt_control_s!r} is invalid; it must be finite and > 0")
+        if not (math.isfinite(dt_control_s) and dt_control_s > 0.0):
+            raise ValueError(f"uav sensors: dt_control_s={dt_control_s!r} is invalid; it must be finite and > 0")
         self._spec = spec
         self._rng = rng
         self._dt = float(dt_control_s)
@@ -236,7 +165,7 @@ class UavSensors:
     def sample(
         self,
         t_s: float,
-        state: np.ndarray,
+        body: RigidBodyState,
         specific_force_body: np.ndarray,
         pad_position_m: np.ndarray,
         pad_normal: np.ndarray,
@@ -247,11 +176,10 @@ class UavSensors:
         ----------
         t_s : float
             Time of this control cycle, s.
-        state : ndarray, shape (18,)
-            True plant state (layout in :mod:`specfuse.vehicle.quadrotor`).
+        body : RigidBodyState
+            The vehicle's true pose and twist.
         specific_force_body : ndarray, shape (3,)
-            True specific force at the centre of gravity, m/s^2, body FLU
-            (:meth:`~specfuse.vehicle.quadrotor.Quadrotor.specific_force_body`).
+            True specific force at the centre of gravity, m/s^2, body FLU.
         pad_position_m, pad_normal : ndarray, shape (3,)
             True pad centre (tag centre), m, and deck normal (pointing up out of the deck), world ENU.
 
@@ -265,8 +193,8 @@ class UavSensors:
         spec, rng = self._spec, self._rng
         noise = rng.standard_normal(9) * self._imu_sigma
         accel = np.asarray(specific_force_body, dtype=float) + self._accel_bias + noise[0:3]
-        gyro = state[BODY_RATE] + self._gyro_bias + noise[3:6]
-        qw, qx, qy, qz = state[QUATERNION].tolist()
+        gyro = body.body_rate_radps + self._gyro_bias + noise[3:6]
+        qw, qx, qy, qz = body.quaternion.tolist()
         dx, dy, dz = noise[6:9].tolist()
         angle = math.sqrt(dx * dx + dy * dy + dz * dz)
         half = 0.5 * angle
@@ -287,29 +215,27 @@ class UavSensors:
             while self._next_gnss <= t + _EPS_S:
                 self._next_gnss += 1.0 / spec.gnss_rate_hz
             g = rng.standard_normal(6) * self._gnss_sigma
-            fix = GnssSample(t, state[POSITION] + g[0:3], state[VELOCITY] + g[3:6])
+            fix = GnssSample(t, body.position_m + g[0:3], body.velocity_mps + g[3:6])
             self._gnss_queue.append((t + spec.gnss_latency_s, fix))
         if self._next_tag <= t + _EPS_S:
             while self._next_tag <= t + _EPS_S:
                 self._next_tag += 1.0 / spec.tag_rate_hz
-            tag = self._detect(t, state, qw, qx, qy, qz, pad_position_m, pad_normal)
+            tag = self._detect(t, body, qw, qx, qy, qz, pad_position_m, pad_normal)
             if tag is not None:
                 self._tag_queue.append((t + spec.tag_latency_s, tag))
 
         return SensorFrame(imu, self._release(self._gnss_queue, t), self._release(self._tag_queue, t))
 
     def _detect(
-        self, t: float, state: np.ndarray, qw: float, qx: float, qy: float, qz: float,
+        self, t: float, body: RigidBodyState, qw: float, qx: float, qy: float, qz: float,
         pad_position_m: np.ndarray, pad_normal: np.ndarray,
     ) -> TagSample | None:  # fmt: skip
         """The tag detection of a frame exposed at ``t``, or ``None``; always draws 3 normals and 1 uniform."""
         spec = self._spec
         noise = self._rng.standard_normal(3)
         dropped = self._rng.random() < spec.tag_dropout_probability
-        r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-        r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-        r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
-        px, py, pz = state[POSITION].tolist()
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_elements(qw, qx, qy, qz)
+        px, py, pz = body.position_m.tolist()
         tx, ty, tz = np.asarray(pad_position_m, dtype=float).tolist()
         nx, ny, nz = np.asarray(pad_normal, dtype=float).tolist()
         cx, cy, cz = self._camera

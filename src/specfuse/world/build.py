@@ -12,12 +12,15 @@ from functools import lru_cache
 
 import numpy as np
 
+from specfuse.core.params import DeckGeometry, DeckSensorModel
 from specfuse.scenario import Scenario
 from specfuse.world.deck_imu import DeckImuSamples, sample_deck_imu
 from specfuse.world.rao import ParametricRao, RaoModel, RaoTable
 from specfuse.world.vessel import DeckState, Vessel
 from specfuse.world.waves import WaveComponents, realise
 from specfuse.world.wind import Gust, WindField, WindParams
+
+__all__ = ["World", "build_world", "rao_model", "wind_params"]
 
 _DEG = np.pi / 180.0
 
@@ -45,6 +48,16 @@ class World:
         rng = np.random.default_rng(self._imu_seed)
         spec = self.scenario.deck_imu
         return sample_deck_imu(self.vessel, self.imu_offset_m, spec, self.duration_s, rng)
+
+    @property
+    def deck_geometry(self) -> DeckGeometry:
+        """Where the pad and the deck sensor sit, as the flight software is told."""
+        return DeckGeometry(tuple(self.pad_offset_m.tolist()), tuple(self.imu_offset_m.tolist()))
+
+    @property
+    def deck_sensor(self) -> DeckSensorModel:
+        """The deck sensor's rate and noise, as the flight software is told (SI)."""
+        return self.scenario.deck_imu.sensor_model()
 
 
 @lru_cache(maxsize=1)

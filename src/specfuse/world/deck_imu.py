@@ -12,9 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.conventions import GRAVITY_MPS2
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.messages import DeckSample
 from specfuse.scenario import DeckImuSpec
 from specfuse.world.vessel import Vessel
+
+__all__ = ["CHANNELS", "DeckImuSamples", "sample_deck_imu"]
 
 CHANNELS = (
     "imu_roll_rad", "imu_pitch_rad", "imu_yaw_rad",
@@ -35,6 +38,10 @@ class DeckImuSamples:
 
     t: np.ndarray
     values: np.ndarray
+
+    def sample(self, i: int) -> DeckSample:
+        """Sample ``i`` as the deck unit sends it."""
+        return DeckSample.from_channels(float(self.t[i]), self.values[i])
 
     @property
     def attitude_rad(self) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Both map wave frequency ``omega`` (rad/s) and heading relative to the bow ``beta`` (rad,
 0 following seas, pi head seas) to complex RAOs ``(6, n)`` in the ``exp(+i omega t)``
-convention of :mod:`specfuse.conventions`: translations in m/m, rotations in rad/m.
+convention of :mod:`specfuse.core.conventions`: translations in m/m, rotations in rad/m.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from specfuse.conventions import GRAVITY_MPS2
+from specfuse.core.conventions import GRAVITY_MPS2
 
 DEFAULT_TABLE = "usv55_rao.npz"
 """The precomputed Capytaine table of the default 5.5 m USV (see docs/hydrodynamics.md)."""

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from specfuse.conventions import DOF_NAMES
+from specfuse.core.conventions import DOF_NAMES
 from specfuse.world.build import World
 from specfuse.world.deck_imu import CHANNELS, DeckImuSamples
 from specfuse.world.vessel import DeckState

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from specfuse.core.geometry import euler_to_matrix
 from specfuse.world.rao import RaoModel
 from specfuse.world.waves import WaveComponents, harmonic_sum
 
@@ -94,7 +95,7 @@ class Vessel:
         t = np.atleast_1d(np.asarray(t, float))
         r = np.asarray(offset_body_m, float)
         eta, deta, ddeta = (self.motions(t, k) for k in range(3))
-        rot = rotation_matrix(eta[:, 3], eta[:, 4], self.heading_rad + eta[:, 5])
+        rot = euler_to_matrix(eta[:, 3], eta[:, 4], self.heading_rad + eta[:, 5])
         omega_b, alpha_b = euler_rates_to_body(eta[:, 3:], deta[:, 3:], ddeta[:, 3:])
         lever = np.einsum("nij,j->ni", rot, r)
         v_rel = np.einsum("nij,nj->ni", rot, np.cross(omega_b, r))
@@ -106,19 +107,6 @@ class Vessel:
         velocity = self.speed_mps * h[:, 0] + deta[:, :3] @ h.T + v_rel
         acceleration = ddeta[:, :3] @ h.T + a_rel
         return DeckState(t, position, velocity, acceleration, rot, omega_b)
-
-
-def rotation_matrix(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles to ``R = Rz(yaw) Ry(pitch) Rx(roll)``, shape ``(n, 3, 3)``."""
-    cr, sr = np.cos(roll), np.sin(roll)
-    cp, sp = np.cos(pitch), np.sin(pitch)
-    cy, sy = np.cos(yaw), np.sin(yaw)
-    # Filled in place (the onboard stack calls this every cycle); the angles broadcast.
-    out = np.empty(np.broadcast(cr, cp, cy).shape + (3, 3))
-    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
-    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = -sp, cp * sr, cp * cr
-    return out
 
 
 def euler_rates_to_body(

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.conventions import GRAVITY_MPS2
+from specfuse.core.conventions import GRAVITY_MPS2
 from specfuse.world.spectrum import cos2s_quantile, frequency_band, jonswap
 
 _CHUNK = 4096  # time samples per block of the (time x component) phase matrix

@@ -3,7 +3,7 @@
 Turbulence components are ``u`` (along the mean wind), ``v`` (90 deg counter-clockwise of ``u``)
 and ``w`` (up). Each is the output of an exactly discretised shaping filter driven by unit
 white noise and started from its stationary distribution, so the record's variance is
-``sigma**2`` whatever the time step. Directions follow :mod:`specfuse.conventions` (ENU,
+``sigma**2`` whatever the time step. Directions follow :mod:`specfuse.core.conventions` (ENU,
 azimuths counter-clockwise from East, naming where the wind blows toward).
 """
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg, signal
 
-from specfuse.errors import InputError
+from specfuse.core.errors import InputError
 
 _FT_M = 0.3048
 """Metres per foot (the MIL-F-8785C formulas are in feet)."""

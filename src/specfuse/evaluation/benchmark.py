@@ -2,7 +2,7 @@
 
 Every method sees the same seeded worlds (or the same log), the same cleaning and the same
 scoring instants; the result is one JSON-ready mapping per method, plus the optimal linear
-predictor's bound for scenarios (:mod:`specfuse.predict.bound`) and, for logs, each method's
+predictor's bound for scenarios (:mod:`specfuse.evaluation.bound`) and, for logs, each method's
 skill against persistence.
 """
 
@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from specfuse.conventions import DOF_NAMES
-from specfuse.errors import InputError
-from specfuse.predict.bound import predictability_bound
-from specfuse.predict.evaluate import HORIZONS_S, Run, Scores, score_run, simulated_run
+from specfuse.core.conventions import DOF_NAMES
+from specfuse.core.errors import InputError
+from specfuse.evaluation.bound import predictability_bound
+from specfuse.evaluation.scoring import HORIZONS_S, Run, Scores, score_run, simulated_run
 from specfuse.scenario import Scenario
 from specfuse.world.build import build_world
 

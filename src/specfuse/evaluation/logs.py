@@ -1,4 +1,4 @@
-"""Recorded deck logs (CSV or Parquet) as :class:`~specfuse.predict.evaluate.Run` objects.
+"""Recorded deck logs (CSV or Parquet) as :class:`~specfuse.evaluation.scoring.Run` objects.
 
 Two forms are read. The ``specfuse sea --export`` table needs no options: its deck IMU
 channels are replayed through the full sensor path and its true CG, attitude and pad columns
@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.conventions import DOF_NAMES
-from specfuse.errors import InputError
+from specfuse.core.conventions import DOF_NAMES
+from specfuse.core.errors import InputError
 from specfuse.io.tables import read_table
-from specfuse.predict.deck import DeckGeometry
-from specfuse.predict.evaluate import Run
+from specfuse.core.params import DeckGeometry
+from specfuse.evaluation.scoring import Run
 from specfuse.scenario import DeckImuSpec
 from specfuse.world.deck_imu import CHANNELS
 from specfuse.world.records import CG_COLUMNS, DOF_COLUMNS, PAD_COLUMNS
@@ -96,7 +96,7 @@ def _export_run(columns: dict, meta: dict) -> Run:
     cg_track = cg @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]).T
     truth = np.column_stack([cg_track, columns["roll_rad"], columns["pitch_rad"], heading + columns["yaw_rad"]])
     imu = np.column_stack([columns[k] for k in CHANNELS])
-    geometry = DeckGeometry(np.asarray(meta.get("pad_offset_m", (0.0, 0.0, 0.0)), float), np.asarray(meta.get("imu_offset_m", (0.0, 0.0, 0.0)), float))
+    geometry = DeckGeometry(tuple(meta.get("pad_offset_m", (0.0, 0.0, 0.0))), tuple(meta.get("imu_offset_m", (0.0, 0.0, 0.0))))
     spec = DeckImuSpec(**meta["scenario"]["deck_imu"]) if "scenario" in meta else None
     pad = np.column_stack([columns[k] for k in PAD_COLUMNS])
     return Run(t=t, truth=truth, geometry=geometry, heading_rad=heading, imu=imu, truth_pad=pad, imu_spec=spec)
@@ -117,6 +117,6 @@ def _mapped_run(path: str, columns: dict, t: np.ndarray, mapping: dict[str, str]
     pad = None
     if all(k in mapping for k in ("pad_x", "pad_y", "pad_z")):
         pad = np.column_stack([columns[mapping[k]] for k in ("pad_x", "pad_y", "pad_z")])
-    geometry = DeckGeometry(np.zeros(3), np.zeros(3))
+    geometry = DeckGeometry((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     present = [n for n in DOF_NAMES if n in mapping]
     return Run(t=t, truth=dof.copy(), geometry=geometry, dof=dof, truth_pad=pad), present

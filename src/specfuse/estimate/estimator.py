@@ -26,20 +26,23 @@ External acceleration
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.conventions import GRAVITY_MPS2
-from specfuse.errors import InputError
-from specfuse.vehicle.sensors import GnssSample, ImuSample
+from specfuse.core.config import NonNegative, Positive, config
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.geometry import quat_elements
+from specfuse.core.messages import GnssSample, ImuSample
+from specfuse.core.params import VehicleModel
+
+__all__ = ["EstimatorConfig", "UavEstimate", "UavEstimator"]
 
 _EPS_S = 1e-9
 """Tolerance on the control clock, s."""
 
 
-@dataclass(frozen=True)
+@config
 class EstimatorConfig:
     """Noise model and time constants of :class:`UavEstimator`; the defaults match the default sensors.
 
@@ -58,38 +61,23 @@ class EstimatorConfig:
         from 2.8 to 2.3 cm and from 3.5 to 3.1 cm (0.05 s gained nothing more).
     history_s : float
         How far back a delayed measurement can be applied, s.
-    motor_time_constant_s : float
-        First-order lag from commanded to produced thrust, s.
-    mass_kg : float
-        Vehicle mass, kg.
     initial_position_std_m, initial_velocity_std_mps, initial_accel_bias_std_mps2 : float
         Prior standard deviations per axis at :meth:`UavEstimator.initialise`.
     gyro_bias_tau_s : float
         Time constant of the gyro-bias estimate, s.
     """
 
-    accel_noise_mps2: float = 0.05
-    accel_bias_walk: float = 1e-3
-    gnss_noise_m: float = 0.02
-    gnss_vertical_noise_m: float = 0.03
-    gnss_velocity_noise_mps: float = 0.05
-    disturbance_tau_s: float = 0.1
-    history_s: float = 1.0
-    motor_time_constant_s: float = 0.04
-    mass_kg: float = 1.8
-    initial_position_std_m: float = 0.1
-    initial_velocity_std_mps: float = 0.1
-    initial_accel_bias_std_mps2: float = 0.05
-    gyro_bias_tau_s: float = 10.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            nonnegative = f.name == "accel_bias_walk"
-            ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-            if not (ok and (value >= 0.0 if nonnegative else value > 0.0)):
-                rule = "finite and >= 0" if nonnegative else "finite and > 0"
-                raise InputError(f"estimator: {f.name}={value!r} is invalid; it must be {rule}")
+    accel_noise_mps2: Positive = 0.05
+    accel_bias_walk: NonNegative = 1e-3
+    gnss_noise_m: Positive = 0.02
+    gnss_vertical_noise_m: Positive = 0.03
+    gnss_velocity_noise_mps: Positive = 0.05
+    disturbance_tau_s: Positive = 0.1
+    history_s: Positive = 1.0
+    initial_position_std_m: Positive = 0.1
+    initial_velocity_std_mps: Positive = 0.1
+    initial_accel_bias_std_mps2: Positive = 0.05
+    gyro_bias_tau_s: Positive = 10.0
 
 
 @dataclass(frozen=True)
@@ -127,12 +115,16 @@ class UavEstimator:
         Noise model and time constants.
     dt_s : float
         Nominal control period, s (sizes the history; other step lengths are handled too).
+    vehicle : VehicleModel
+        The vehicle's mass and motor lag (the thrust it produces from the commands).
     """
 
-    def __init__(self, config: EstimatorConfig, dt_s: float) -> None:
-        if not (isinstance(dt_s, numbers.Real) and math.isfinite(dt_s) and dt_s > 0.0):
-            raise InputError(f"estimator: dt_s={dt_s!r} is invalid; it must be finite and > 0")
+    def __init__(self, config: EstimatorConfig, dt_s: float, vehicle: VehicleModel) -> None:
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise ValueError(f"estimator: dt_s={dt_s!r} is invalid; it must be finite and > 0")
         self._cfg = config
+        self._mass_kg = vehicle.mass_kg
+        self._motor_tau_s = vehicle.motor_time_constant_s
         self._dt = float(dt_s)
         self._models: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._nominal = _model(self._dt, config)
@@ -229,11 +221,8 @@ class UavEstimator:
         q = np.asarray(imu.attitude_quat, dtype=float)
         gyro = np.asarray(imu.gyro_body_radps, dtype=float)
         qw, qx, qy, qz = q.tolist()
-        rot = np.array([
-            [1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)],
-            [2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)],
-            [2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)],
-        ])  # fmt: skip
+        e = quat_elements(qw, qx, qy, qz)
+        rot = np.array([e[0:3], e[3:6], e[6:9]])
         specific_world = rot @ np.asarray(imu.accel_body_mps2, dtype=float)
         acc = specific_world.copy()
         acc[2] -= GRAVITY_MPS2
@@ -276,8 +265,8 @@ class UavEstimator:
         if self._thrust is None:
             self._thrust = cmd
         elif step:
-            self._thrust = cmd + (self._thrust - cmd) * math.exp(-dt / cfg.motor_time_constant_s)
-        raw = specific_world - self._x[h, :, 2] - (self._thrust / cfg.mass_kg) * rot[:, 2]
+            self._thrust = cmd + (self._thrust - cmd) * math.exp(-dt / self._motor_tau_s)
+        raw = specific_world - self._x[h, :, 2] - (self._thrust / self._mass_kg) * rot[:, 2]
         prev_ext = self._ext[(h - 1) % self._n] if step else self._ext[h]
         if not self._ext_ready:
             self._ext[h] = raw

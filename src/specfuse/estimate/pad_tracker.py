@@ -19,17 +19,18 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.control.estimator import UavEstimate
-from specfuse.errors import require_positive_fields
-from specfuse.vehicle.quadrotor import rotation_matrix
-from specfuse.vehicle.sensors import TagSample
+from specfuse.core.config import Positive, PositiveInt, config
+from specfuse.core.geometry import quat_to_matrix
+from specfuse.core.messages import TagSample
+from specfuse.estimate.estimator import UavEstimate
+
+__all__ = ["PadTracker", "TrackerConfig"]
 
 
-@dataclass(frozen=True)
+@config
 class TrackerConfig:
     """Tuning of the tag/forecast fusion.
 
@@ -46,16 +47,13 @@ class TrackerConfig:
     history_s : how long predicted pad positions are kept for delayed fixes, s.
     """
 
-    rate_noise: float = 0.6
-    fix_noise_m: float = 0.01
-    fix_noise_slope_1pm: float = 0.002
-    max_rejects: float = 10
-    drift_time_s: float = 0.5
-    gate_m: float = 0.5
-    history_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        require_positive_fields(self, "pad tracker")
+    rate_noise: Positive = 0.6
+    fix_noise_m: Positive = 0.01
+    fix_noise_slope_1pm: Positive = 0.002
+    max_rejects: PositiveInt = 10
+    drift_time_s: Positive = 0.5
+    gate_m: Positive = 0.5
+    history_s: Positive = 1.0
 
 
 _RATE_PRIOR_VAR = 0.04
@@ -114,7 +112,7 @@ class PadTracker:
         predicted = self._predicted_at(tag.t_measured_s)
         if predicted is None:
             return False
-        relative = rotation_matrix(uav.quaternion) @ (self._camera + tag.tag_in_camera_m)
+        relative = quat_to_matrix(uav.quaternion) @ (self._camera + tag.tag_in_camera_m)
         error = uav.position_m + relative - predicted
         c = self.config
         r = (c.fix_noise_m + c.fix_noise_slope_1pm * tag.range_m**2) ** 2

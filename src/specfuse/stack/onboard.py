@@ -15,34 +15,34 @@ Each cycle runs, in order and timed separately:
 ``mpc``      the receding-horizon QP (OSQP, warm-started) gives the acceleration to fly;
 ``control``  the geometric attitude controller turns it into four motor thrusts.
 
-The stack never sees the truth: only :class:`~specfuse.vehicle.sensors.SensorFrame`, the deck
-stream and the battery voltage the autopilot measures. It is the same code for every
-predictor method (a stack is a composition, not a fork).
+The stack never sees the truth: only :class:`~specfuse.core.messages.SensorFrame`, the deck
+stream and the battery voltage the autopilot measures. Its parts are handed in (built by
+:func:`specfuse.stack.compose.build_stack` from a :class:`~specfuse.stack.config.StackConfig`), so
+the same cycle flies every composition: a baseline is a different set of parts, not a fork.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from specfuse.control.attitude import AttitudeGains, GeometricController
-from specfuse.control.estimator import EstimatorConfig, UavEstimator
-from specfuse.control.guidance import Guidance, GuidanceConfig, PadOutlook, Reference
-from specfuse.control.mpc import MpcConfig, TrackingMpc
-from specfuse.control.pad_tracker import PadTracker, TrackerConfig
-from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
-from specfuse.control.velocity_matching import MatcherConfig, VelocityMatcher
-from specfuse.numerics import uniform_gradient
-from specfuse.plan import FlightLimits, Goal, Planner, PlannerConfig, RrtConfig, ThreatMap, VesselGeometry
+from specfuse.control.attitude import GeometricController
+from specfuse.control.guidance import Guidance, PadOutlook, Reference
+from specfuse.control.mpc import TrackingMpc
+from specfuse.control.supervisor import Phase, PhaseChange, Rule, Supervisor, SupervisorInputs
+from specfuse.control.velocity_matching import VelocityMatcher
+from specfuse.core.interfaces import DeckForecaster, MotionPlanner, StateEstimator
+from specfuse.core.messages import DeckSample, SensorFrame
+from specfuse.core.numerics import uniform_gradient
+from specfuse.estimate.pad_tracker import PadTracker
+from specfuse.plan import Goal, ThreatMap, VesselGeometry
 from specfuse.predict.base import NotReadyError
-from specfuse.predict.deck import DeckGeometry, DeckPredictor
-from specfuse.predict.methods import method_factory
-from specfuse.scenario import DeckImuSpec
-from specfuse.vehicle.quadrotor import Quadrotor
-from specfuse.vehicle.sensors import SensorFrame
+from specfuse.stack.config import StackConfig
+
+__all__ = ["MATCHED_PHASES", "MODULES", "CycleOutput", "OnboardStack", "StackReport", "state_after_commands"]
 
 PREDICTION_SCORE_HORIZON_S = 1.0
 """Horizon at which each cycle's pad forecast is scored (``prediction_error_cm``), s."""
@@ -51,6 +51,8 @@ MODULES = ("predict", "estimate", "plan", "svr", "mpc", "control", "cycle")
 """The timed parts of a cycle, in order; ``cycle`` is their sum."""
 MATCHED_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
 """The phases in which the velocity matcher corrects the reference (the final approach)."""
+_PLANNED_PHASES = (Phase.APPROACH, Phase.HOLD)
+"""The phases the planner's trajectory is flown in (a hold flies its braking trajectory)."""
 
 
 def state_after_commands(position_m: np.ndarray, velocity_mps: np.ndarray, commands_mps2: np.ndarray,
@@ -62,48 +64,6 @@ def state_after_commands(position_m: np.ndarray, velocity_mps: np.ndarray, comma
     lever = period_s * ((k - 1 - np.arange(k)) * period_s + 0.5 * period_s)  # each command's weight in p
     return np.concatenate([position_m + velocity_mps * (k * period_s) + lever @ commands_mps2,
                            velocity_mps + period_s * commands_mps2.sum(axis=0)])  # fmt: skip
-
-
-@dataclass(frozen=True)
-class StackConfig:
-    """Everything the onboard stack is tuned by.
-
-    The MPC may ask for 6 m/s^2 upward (3 down, 4 horizontally): close above the paper-sim deck
-    the UAV follows heave accelerations of up to ~3 m/s^2 under downdrafts of ~2 m/s^2, and with
-    4 m/s^2 a rising deck caught up with it (seed 45).
-
-    ``actuation_delay_s``: the MPC plans from the state this far ahead and the pad forecast starts
-    there, since a command takes that long to become acceleration. 0.12 s is the lag of the
-    horizontal acceleration behind the command through the attitude loop and the motors, fitted as a
-    pure delay on the real plant (``test_attitude.py``; the vertical axis, the motors alone, lags
-    about 0.04 s). With 0.08 s the UAV's acceleration overshot the command in the final approach.
-    The state there is predicted with the commands sent during the last delay (whole control
-    periods), which are the ones that act until then, not with the last command alone.
-    """
-
-    method: str = "specfuse"
-    dt_s: float = 0.02
-    actuation_delay_s: float = 0.12
-    mpc: MpcConfig = field(
-        default_factory=lambda: MpcConfig(
-            q_position=(1000.0, 1000.0, 400.0),
-            r_increment=(0.5, 0.5, 0.5),
-            accel_min_mps2=(-4.0, -4.0, -3.0),
-            accel_max_mps2=(4.0, 4.0, 6.0),
-            solve_period_s=0.02,
-        )
-    )
-    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
-    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
-    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
-    tracker: TrackerConfig = field(default_factory=TrackerConfig)
-    planner: bool = True
-    velocity_matching: bool = True
-    matcher: MatcherConfig = field(default_factory=MatcherConfig)
-    planner_horizon_s: float = 15.0
-    planner_seed: int = 0
-    planner_iterations: int = 200
-    attitude: AttitudeGains = field(default_factory=AttitudeGains)
 
 
 @dataclass(frozen=True)
@@ -123,69 +83,114 @@ class CycleOutput:
     """The reference velocities (N+1, 3) there, world ENU, as the MPC got them."""
     unmatched_velocity_mps: np.ndarray | None = None
     """The same without the SVR's correction (equal to them where the SVR does not act)."""
+    estimated_position_m: np.ndarray | None = None
+    """The UAV's own position estimate this cycle, world ENU, m."""
+    planner_status: str | None = None
+    """The last planner call's status (``planned``, ``replanned``, ``kept``, ``hold``), None before any."""
+
+
+@dataclass(frozen=True)
+class StackReport:
+    """What a flight left in the stack worth reporting: the planner's call times and the velocity matcher's skill.
+
+    ``planner_ms``: wall time of each planner call, ms: the first full plan, then each replan, and the
+    replans that searched (the others found the current plan still valid). ``svr_weight`` and
+    ``svr_rmse_mps`` (forecast, SVR): the matcher's weight and its measured errors, None without one.
+    """
+
+    planner_ms: dict[str, tuple[float, ...]]
+    svr_weight: float | None
+    svr_rmse_mps: tuple[float, float] | None
 
 
 class OnboardStack:
-    """Predictor, estimator, tag fusion, supervisor, guidance, MPC and attitude control.
+    """Predictor, estimator, tag fusion, supervisor, guidance, planner, velocity matching, MPC and attitude control.
+
+    Every part is handed in; :func:`specfuse.stack.compose.build_stack` builds the usual ones.
 
     Parameters
     ----------
-    config : the stack's tuning.
-    quad : the vehicle model the controllers use (mass, inertia, mixer).
-    deck_imu : the deck sensor's specification (sets the predictor's clock and noise).
-    geometry : pad and deck-sensor lever arms on the vessel.
-    camera_offset_body_m : the downward camera's position, body FLU from the CG, m.
+    config : the stack's timing (control period, actuation delay, planner horizon).
+    predictor : the deck predictor (:class:`~specfuse.core.interfaces.DeckForecaster`).
+    estimator : the UAV state estimator (:class:`~specfuse.core.interfaces.StateEstimator`).
+    tracker : the tag/forecast fusion.
+    supervisor, guidance, mpc, controller : the fail-safe state machine, the reference, the MPC, attitude control.
+    collective_n : the collective thrust the motors start at (hover), N.
+    matcher : the SVR velocity matcher, or None to fly the forecast alone.
+    planner : the approach planner (:class:`~specfuse.core.interfaces.MotionPlanner`), or None for the
+        guidance's level straight line.
+    vessel : the vessel's solid parts, for the planner's threat map.
     """
 
     def __init__(
         self,
         config: StackConfig,
-        quad: Quadrotor,
-        deck_imu: DeckImuSpec,
-        geometry: DeckGeometry,
-        camera_offset_body_m: np.ndarray,
+        *,
+        predictor: DeckForecaster,
+        estimator: StateEstimator,
+        tracker: PadTracker,
+        supervisor: Supervisor,
+        guidance: Guidance,
+        mpc: TrackingMpc,
+        controller: GeometricController,
+        collective_n: float,
+        matcher: VelocityMatcher | None = None,
+        planner: MotionPlanner | None = None,
+        vessel: VesselGeometry | None = None,
     ) -> None:
+        if planner is not None and vessel is None:
+            raise ValueError("stack: a planner needs the vessel's geometry for its threat map")
         self.config = config
-        self.predictor = DeckPredictor(method_factory(config.method, deck_imu), geometry, rate_hz=deck_imu.rate_hz)
-        self.estimator = UavEstimator(config.estimator, config.dt_s)
-        self.tracker = PadTracker(camera_offset_body_m, config.tracker)
-        self.supervisor = Supervisor(config.supervisor)
-        gear = -float(np.min(np.asarray(quad.params.leg_tips_body_m)[:, 2]))
-        self.guidance = Guidance(config.guidance, gear)
-        self.mpc = TrackingMpc(config.mpc)
-        self.controller = GeometricController(quad, config.attitude)
-        self.matcher = VelocityMatcher(config.matcher, config.dt_s) if config.velocity_matching else None
-        self.planner = None
-        if config.planner:
-            # Iteration limits, not wall-clock budgets: a simulated trial must not depend on the machine's load.
-            plan_config = PlannerConfig(
-                rrt=RrtConfig(time_budget_s=math.inf, max_iterations=config.planner_iterations),
-                limits=FlightLimits.from_quadrotor(quad.params),
-                time_budget_s=math.inf,
-                replan_search_budget_s=math.inf,
-            )
-            self.planner = Planner(plan_config, np.random.default_rng(config.planner_seed))
-        self.planner_ms: dict[str, list[float]] = {"plan_full": [], "replan": [], "replan_search": []}
-        """Wall time of each planner call in flight, ms: the first full plan, then each replan, and
-        the replans that searched (the others found the current plan still valid and kept it)."""
-        self._vessel = VesselGeometry.usv55(tuple(float(v) for v in geometry.pad_offset_m))
+        self.predictor = predictor
+        self.estimator = estimator
+        self.tracker = tracker
+        self.supervisor = supervisor
+        self.guidance = guidance
+        self.mpc = mpc
+        self.controller = controller
+        self.matcher = matcher
+        self.planner = planner
+        self._vessel = vessel
+        self._planner_ms: dict[str, list[float]] = {"plan_full": [], "replan": [], "replan_search": []}
         self._plan = None
+        self._planner_status: str | None = None
         self._next_plan_s = -np.inf
-        n = config.mpc.horizon
-        self._grid = np.arange(n + 2) * config.mpc.dt_s
-        self._score_index = n + 2
+        n = mpc.config.horizon
+        self._grid = np.arange(n + 2) * mpc.config.dt_s
         self._accel_prev = np.zeros(3)
         # The commands sent over the last actuation delay, oldest first: they are what accelerates
         # the UAV until the next command takes effect (the delay in whole control periods).
         self._in_flight = np.zeros((max(0, round(config.actuation_delay_s / config.dt_s)), 3))
-        self._collective = quad.hover_thrust_n * 4.0
+        self._collective = float(collective_n)
         self._saturated = False
         self._started = False
+        self._raw_pad_now: np.ndarray | None = None
+        self._pad_1s: np.ndarray | None = None
+
+    @property
+    def phase(self) -> Phase:
+        """The flight phase the supervisor chose last."""
+        return self.supervisor.phase
+
+    @property
+    def events(self) -> tuple[PhaseChange, ...]:
+        """Every phase change so far, oldest first, each with its reason and rule."""
+        return tuple(self.supervisor.events)
+
+    def touched_down(self, t_s: float, reason: str) -> None:
+        """The gear met the deck at ``t_s`` (the plant, or the autopilot's landing detector, says so)."""
+        self.supervisor.land(t_s, reason)
+
+    def report(self) -> StackReport:
+        """The planner's call times and the velocity matcher's measured skill so far."""
+        m = self.matcher
+        rmse = None if m is None else tuple(m.rmse_mps)
+        return StackReport({k: tuple(v) for k, v in self._planner_ms.items()}, None if m is None else m.weight, rmse)
 
     # -- inputs ---------------------------------------------------------------------------
-    def feed_deck(self, t_s: float, sample: np.ndarray) -> None:
+    def feed_deck(self, sample: DeckSample) -> None:
         """One deck IMU/GNSS sample as it arrives over the link (also used before take-off)."""
-        self.predictor.update(t_s, sample)
+        self.predictor.update(sample)
 
     def observe_pad(self, t_s: float) -> None:
         """Before the flight: show the velocity matcher the pad's velocity at the cycle time ``t_s``.
@@ -196,7 +201,7 @@ class OnboardStack:
         """
         if self.matcher is None or not self.predictor.ready:
             return
-        t0, step = t_s + self.config.actuation_delay_s, self.config.mpc.dt_s
+        t0, step = t_s + self.config.actuation_delay_s, self.mpc.config.dt_s
         h = self.matcher.config.skill_horizon_s
         pos = self.predictor.forecast(t0 + np.array([0.0, step, h - step, h + step])).pad_mean
         self.matcher.observe(t0, (pos[1] - pos[0]) / step, (pos[3] - pos[2]) / (2.0 * step))
@@ -208,15 +213,14 @@ class OnboardStack:
         self._started = True
 
     # -- the cycle ------------------------------------------------------------------------
-    def cycle(self, t_s: float, frame: SensorFrame, deck_samples: list[tuple[float, np.ndarray]],
-              battery_v: float) -> CycleOutput:  # fmt: skip
+    def cycle(self, t_s: float, frame: SensorFrame, deck_samples: list[DeckSample], battery_v: float) -> CycleOutput:
         """Run one control cycle at time ``t_s`` on this cycle's sensor outputs."""
         if not self._started:
             raise ValueError("stack: call start() before cycle()")
         clock = time.perf_counter
         t0 = clock()
-        for t_deck, sample in deck_samples:
-            self.predictor.update(t_deck, sample)
+        for sample in deck_samples:
+            self.predictor.update(sample)
         pad = self._outlook(t_s)
         t1 = clock()
         self.estimator.predict(frame.imu, self._collective)
@@ -232,10 +236,10 @@ class OnboardStack:
         was = self.supervisor.phase
         clearance = float(state[2] - pad.position_m[0, 2]) - self.guidance.gear_height_m
         phase = self._supervise(t_s, pad, state[:3], clearance, est.external_accel_mps2, battery_v)
-        if was is Phase.APPROACH and phase is not Phase.APPROACH:
+        if was in _PLANNED_PHASES and phase not in _PLANNED_PHASES:
             self.guidance.start(state[:3], pad)  # the guidance takes over from wherever the plan left the UAV
-        ref = self.guidance.reference(phase, pad, self.config.mpc.horizon, clearance)
-        if phase is Phase.APPROACH and self.planner is not None:
+        ref = self.guidance.reference(phase, pad, self.mpc.config.horizon, clearance)
+        if phase in _PLANNED_PHASES and self.planner is not None:
             ref = self._planned(t_s, pad, state, ref)
         t3 = clock()
         unmatched = ref.state[:, 3:]
@@ -256,7 +260,8 @@ class OnboardStack:
         ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t3b), (t3b, t4), (t4, t5))]
         timings = dict(zip(MODULES, [*ms, sum(ms)]))
         return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], self._pad_1s, pad.p_conf, cmd.saturated, timings,
-                           pad.times_s[: ref.state.shape[0]], ref.state[:, 3:], unmatched)  # fmt: skip
+                           pad.times_s[: ref.state.shape[0]], ref.state[:, 3:], unmatched, est.position_m,
+                           self._planner_status)  # fmt: skip
 
     # -- helpers --------------------------------------------------------------------------
     def _outlook(self, t_s: float) -> PadOutlook:
@@ -274,7 +279,7 @@ class OnboardStack:
                               np.full((ahead.size, 3), np.inf), 0.0, 0.0)  # fmt: skip
         self._raw_pad_now, self._pad_1s = f.pad_mean[0], f.pad_mean[-1]
         pos = f.pad_mean[1:-1]
-        dt = self.config.mpc.dt_s
+        dt = self.mpc.config.dt_s
         vel = uniform_gradient(pos, dt)
         acc = uniform_gradient(vel, dt)
         att = f.attitude_mean[1:-1]
@@ -287,12 +292,13 @@ class OnboardStack:
         """The approach reference from the HPO-RRT* planner, replanned every ``replan_period_s``.
 
         The goal is the hold point above the pad on the mean track; the threat map is the
-        forecast deck with its fixtures. Until a plan verifies (or when the planner can only
-        offer a braking trajectory) the guidance's level straight-line profile stands.
+        forecast deck with its fixtures. Until the first plan the guidance's level straight-line
+        profile stands; when the planner can only offer a braking trajectory (``hold``) that is
+        flown, and the supervisor holds until a verified plan returns.
         """
-        assert self.planner is not None
+        assert self.planner is not None and self._vessel is not None
         if t_s >= self._next_plan_s and self.predictor.ready:
-            self._next_plan_s = t_s + self.planner.config.replan_period_s
+            self._next_plan_s = t_s + self.planner.replan_period_s
             times = t_s + np.arange(0.0, self.config.planner_horizon_s + 1e-9, 0.1)
             threats = ThreatMap.from_deck_forecast(self.predictor.forecast(times), self._vessel)
             hold = self.guidance.config.hold_height_m
@@ -308,11 +314,12 @@ class OnboardStack:
                 result = self.planner.replan(t_plan, state[:3], state[3:], threats, goal, acceleration=self._accel_prev,
                                              yaw_rad=pad.heading_rad)  # fmt: skip
             ms = (time.perf_counter() - started) * 1e3
-            self.planner_ms["plan_full" if first else "replan"].append(ms)
+            self._planner_ms["plan_full" if first else "replan"].append(ms)
             if not first and result.searched:
-                self.planner_ms["replan_search"].append(ms)
-            if result.status in ("planned", "replanned", "kept"):
-                self._plan = result.trajectory
+                self._planner_ms["replan_search"].append(ms)
+            self._planner_status = result.status
+            # A hold's trajectory brakes to a stop: no verified path exists, so the UAV waits where it is.
+            self._plan = result.trajectory
         if self._plan is None:
             return ref
         p, v, a, _ = self._plan.sample(pad.times_s[: ref.state.shape[0]])
@@ -370,5 +377,6 @@ class OnboardStack:
             calm_window=g.calm_window(pad, mismatch),
             clearance_m=clearance,
             contact_mismatch_rad=float(np.interp(g.time_to_contact_s(clearance), tau, mismatch)),
+            planner_hold=self._planner_status == "hold",
         )
         return self.supervisor.step(inputs)

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import linalg
 
-from specfuse.conventions import DOF_NAMES, GRAVITY_MPS2, ROTATIONS
+from specfuse.core.conventions import DOF_NAMES, GRAVITY_MPS2, ROTATIONS
 from specfuse.scenario import Scenario
 from specfuse.world.build import rao_model
 from specfuse.world.spectrum import cos2s_spreading, frequency_band, jonswap

@@ -14,8 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from specfuse.conventions import DOF_NAMES
-from specfuse.predict.deck import DeckGeometry, DeckPredictor
+from specfuse.core.conventions import DOF_NAMES
+from specfuse.core.messages import DeckSample
+from specfuse.core.params import DeckGeometry
+from specfuse.predict.deck import DeckPredictor
 from specfuse.predict.methods import method_factory
 from specfuse.scenario import DeckImuSpec
 
@@ -109,7 +111,8 @@ def _ms(samples: list) -> dict:
 
 def score_run(run: Run, method: str, horizon_s: float, scores: Scores, warmup_s: float = 90.0, every_s: float = 0.5) -> None:
     """Stream ``run`` through ``method`` and add its forecast errors to ``scores``."""
-    deck = DeckPredictor(method_factory(method, run.imu_spec), run.geometry, rate_hz=_rate(run.t))
+    sensor = None if run.imu_spec is None else run.imu_spec.sensor_model()
+    deck = DeckPredictor(method_factory(method, sensor), run.geometry, rate_hz=_rate(run.t))
     horizons = np.asarray(HORIZONS_S)
     c, s = np.cos(run.heading_rad), np.sin(run.heading_rad)
     to_track = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -122,9 +125,10 @@ def score_run(run: Run, method: str, horizon_s: float, scores: Scores, warmup_s:
     end = np.nanmax(t) - horizons.max()
     sq_err, inside, pad_err, p_conf, upd, fct, trace = [], [], [], [], np.empty(n), [], []
     for k in range(n):
+        sample = None if run.imu is None else DeckSample.from_channels(t[k], run.imu[k])  # as the link delivers it
         t0 = time.perf_counter()
-        if run.imu is not None:
-            deck.update(t[k], run.imu[k])
+        if sample is not None:
+            deck.update(sample)
         else:
             deck.update_dof(t[k], run.dof[k])
         upd[k] = time.perf_counter() - t0
@@ -173,6 +177,6 @@ def simulated_run(world) -> Run:
     c, s = np.cos(psi0), np.sin(psi0)
     cg_track = cg @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]).T
     truth = np.column_stack([cg_track, eta[:, 3], eta[:, 4], psi0 + eta[:, 5]])
-    geometry = DeckGeometry(world.pad_offset_m, world.imu_offset_m)
+    geometry = world.deck_geometry
     return Run(t=t, truth=truth, geometry=geometry, heading_rad=psi0, imu=imu.values,
                truth_pad=world.pad(t).position, imu_spec=world.scenario.deck_imu)  # fmt: skip

@@ -1,0 +1,108 @@
+"""Rotations, in the conventions of :mod:`specfuse.core.conventions`, written once and used everywhere.
+
+Quaternions are scalar-first ``(w, x, y, z)`` and rotate body vectors into the world (``R_WB``);
+Euler angles are ZYX, ``R = Rz(yaw) Ry(pitch) Rx(roll)``. Each rotation's matrix elements are one
+expression (:func:`quat_elements`, :func:`euler_elements`) evaluated either on plain floats, where
+the 50 Hz loop needs scalar speed, or on arrays, where many poses are handled at once: the same
+formula, so the same numbers either way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "euler_elements", "euler_to_matrix", "matrix_to_quat", "quat_elements", "quat_from_yaw", "quat_to_matrix",
+    "rotate_by_euler",
+]  # fmt: skip
+
+Elements = tuple  # nine matrix elements, row-major: r00, r01, r02, r10, ..., r22
+
+
+def quat_elements(w, x, y, z) -> Elements:
+    """The nine elements (row-major) of ``R_WB`` for a unit quaternion, on floats or on arrays."""
+    return (
+        1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y),
+    )  # fmt: skip
+
+
+def quat_to_matrix(quaternion: np.ndarray) -> np.ndarray:
+    """``R_WB`` of unit quaternions ``(..., 4)`` as ``(..., 3, 3)`` (one quaternion: a (3, 3) matrix)."""
+    q = np.asarray(quaternion, dtype=float)
+    if q.ndim == 1:
+        e = quat_elements(*q.tolist())
+        return np.array([e[0:3], e[3:6], e[6:9]])
+    e = quat_elements(q[..., 0], q[..., 1], q[..., 2], q[..., 3])
+    return np.stack(e, axis=-1).reshape(q.shape[:-1] + (3, 3))
+
+
+def quat_from_yaw(yaw_rad: float) -> np.ndarray:
+    """The level attitude ``(4,)`` heading ``yaw_rad`` (rad, counter-clockwise from east)."""
+    return np.array([math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)])
+
+
+def matrix_to_quat(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(..., 4)``, ``w >= 0``, of rotation matrices ``(..., 3, 3)`` (Shepperd's method).
+
+    Of the four algebraically equal formulas it takes the one whose divisor is largest, so every
+    rotation, including half turns, is converted to full precision.
+    """
+    rot = np.asarray(rotation, float)
+    r = rot.reshape(-1, 3, 3)
+    r00, r11, r22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    tr = r00 + r11 + r22
+    case = np.argmax(np.stack([tr, r00, r11, r22], axis=1), axis=1)
+    q = np.empty((r.shape[0], 4))
+    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    s01, s02, s12 = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s0 = 2.0 * np.sqrt(np.maximum(1.0 + tr, 0.0))
+        s1 = 2.0 * np.sqrt(np.maximum(1.0 + r00 - r11 - r22, 0.0))
+        s2 = 2.0 * np.sqrt(np.maximum(1.0 + r11 - r00 - r22, 0.0))
+        s3 = 2.0 * np.sqrt(np.maximum(1.0 + r22 - r00 - r11, 0.0))
+        options = [
+            np.stack([0.25 * s0, d21 / s0, d02 / s0, d10 / s0], 1),
+            np.stack([d21 / s1, 0.25 * s1, s01 / s1, s02 / s1], 1),
+            np.stack([d02 / s2, s01 / s2, 0.25 * s2, s12 / s2], 1),
+            np.stack([d10 / s3, s02 / s3, s12 / s3, 0.25 * s3], 1),
+        ]
+    for i, opt in enumerate(options):
+        q[case == i] = opt[case == i]
+    q *= np.where(q[:, :1] < 0.0, -1.0, 1.0)
+    return q.reshape(rot.shape[:-2] + (4,))
+
+
+def euler_elements(cr, sr, cp, sp, cy, sy) -> Elements:
+    """The nine elements (row-major) of ``Rz(yaw) Ry(pitch) Rx(roll)`` from the angles' cosines and sines."""
+    return (
+        cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+        sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+        -sp, cp * sr, cp * cr,
+    )  # fmt: skip
+
+
+def euler_to_matrix(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (broadcast together) to ``R = Rz(yaw) Ry(pitch) Rx(roll)``, shape ``(..., 3, 3)``."""
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    out = np.empty(np.broadcast(cr, cp, cy).shape + (3, 3))
+    e = euler_elements(cr, sr, cp, sp, cy, sy)
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = e[0:3]
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = e[3:6]
+    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = e[6:9]
+    return out
+
+
+def rotate_by_euler(attitude: list[float], vector: list[float]) -> list[float]:
+    """``R(roll, pitch, yaw) @ v`` for one attitude, as plain floats (NaN where the attitude is not finite)."""
+    if not all(map(math.isfinite, attitude)):
+        return [math.nan, math.nan, math.nan]
+    roll, pitch, yaw = attitude
+    e = euler_elements(math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw))
+    x, y, z = vector
+    return [e[0] * x + e[1] * y + e[2] * z, e[3] * x + e[4] * y + e[5] * z, e[6] * x + e[7] * y + e[8] * z]

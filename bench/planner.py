@@ -38,6 +38,7 @@ from specfuse.plan.planner import Planner, PlanResult  # noqa: E402
 from specfuse.evaluation.benchmark import parse_seeds  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
 from specfuse.sim.trial import TrialConfig, run_trial  # noqa: E402
+from specfuse.stack.compose import planner_for  # noqa: E402
 
 HERE = Path(__file__).parent
 TARGET_MS = {"plan": 10.0, "replan": 5.0}
@@ -60,34 +61,36 @@ class Call:
     result: PlanResult
 
 
+class RecordingPlanner:
+    """The stack's planner, recording each call (its arguments, the state it started from, its result)."""
+
+    def __init__(self, planner: Planner) -> None:
+        self.planner = planner
+        self.calls: list[Call] = []
+        self.replan_period_s = planner.replan_period_s
+
+    def _call(self, name: str, args: tuple, kwargs: dict) -> PlanResult:
+        state = {k: getattr(self.planner, k) for k in _STATE}
+        rng, args_copy, kwargs_copy = copy.deepcopy(self.planner.rng), copy.deepcopy(args), copy.deepcopy(kwargs)
+        result = getattr(self.planner, name)(*args, **kwargs)
+        self.calls.append(Call(name, args_copy, kwargs_copy, state, rng, result))
+        return result
+
+    def plan(self, *args, **kwargs) -> PlanResult:
+        return self._call("plan", args, kwargs)
+
+    def replan(self, *args, **kwargs) -> PlanResult:
+        return self._call("replan", args, kwargs)
+
+
 def record(seed: int, flight_s: float) -> tuple[list[Call], Planner]:
     """Fly one trial and return its planner calls in order (and the planner, for its configuration)."""
-    calls: list[Call] = []
-    planners: list[Planner] = []
-    originals = {name: getattr(Planner, name) for name in ("plan", "replan")}
-
-    def recorder(name):
-        def call(self, *args, **kwargs):
-            if not planners:
-                planners.append(self)
-            state = {k: getattr(self, k) for k in _STATE}
-            rng, args_copy, kwargs_copy = copy.deepcopy(self.rng), copy.deepcopy(args), copy.deepcopy(kwargs)
-            result = originals[name](self, *args, **kwargs)
-            calls.append(Call(name, args_copy, kwargs_copy, state, rng, result))
-            return result
-
-        return call
-
-    try:
-        for name in originals:
-            setattr(Planner, name, recorder(name))
-        run_trial(TrialConfig(load_scenario("paper-sim"), seed, max_flight_s=flight_s))
-    finally:
-        for name, fn in originals.items():
-            setattr(Planner, name, fn)
-    if not calls:
+    config = TrialConfig(load_scenario("paper-sim"), seed, max_flight_s=flight_s)
+    recorder = RecordingPlanner(planner_for(config.stack, config.vehicle.vehicle))
+    run_trial(config, planner=recorder)
+    if not recorder.calls:
         raise SystemExit(f"planner bench: seed {seed} made no planner call in {flight_s:g} s of flight; use a longer --flight")
-    return calls, planners[0]
+    return recorder.calls, recorder.planner
 
 
 def replay(calls: list[Call], template: Planner) -> tuple[list[float], list[PlanResult]]:

@@ -4,7 +4,7 @@
 
 The host's speed drifts by up to a factor of two within an hour, so a speed-up shows only when
 both versions run side by side: each run is a fresh process pinned to one core, this working
-tree and the other revision (checked out by ``git worktree`` into a temporary directory) in turn.
+tree and the other revision (cloned into a temporary directory, which leaves this repository as it was) in turn.
 Prints every run (the 300 s of deck history, the flight, the whole trial, in s) and the medians.
 """
 
@@ -56,7 +56,7 @@ def _git(*args: str) -> subprocess.CompletedProcess:
     try:
         return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=False)
     except FileNotFoundError:
-        _fail("git is not installed: the comparison checks the other revision out with git worktree")
+        _fail("git is not installed: the comparison checks the other revision out with git")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -76,25 +76,20 @@ def main() -> None:
     rev = _git("rev-parse", "--verify", "--quiet", f"{args.against}^{{commit}}")
     if rev.returncode != 0:
         _fail(f"--against {args.against!r} is not a commit of this repository")
-    try:
-        with tempfile.TemporaryDirectory(prefix="specfuse-side-by-side-") as tmp:
-            other = Path(tmp) / "other"
-            added = _git("worktree", "add", "--detach", "--quiet", str(other), rev.stdout.strip())
-            if added.returncode != 0:
-                _fail(f"git worktree add failed: {(added.stderr.strip().splitlines() or ['no output'])[-1]}")
-            try:
-                trees = {"this tree": ROOT / "src", args.against: other / "src"}
-                runs: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
-                for i in range(args.runs):
-                    for name, src in trees.items():
-                        runs[name].append(_time_once(src, args.seed, args.flight_s))
-                        r = runs[name][-1]
-                        print(f"run {i + 1} {name:>12}: history {r['history']:6.2f}  flight {r['flight']:6.2f}  "
-                              f"whole {r['whole']:6.2f} s")  # fmt: skip
-            finally:
-                _git("worktree", "remove", "--force", str(other))
-    finally:
-        _git("worktree", "prune")  # should the removal have failed: the directory is gone by now
+    with tempfile.TemporaryDirectory(prefix="specfuse-side-by-side-") as tmp:
+        other = Path(tmp) / "other"
+        cloned = _git("clone", "--quiet", "--shared", "--no-checkout", str(ROOT), str(other))
+        checked = _git("-C", str(other), "checkout", "--quiet", "--detach", rev.stdout.strip()) if cloned.returncode == 0 else cloned
+        if checked.returncode != 0:
+            _fail(f"checking out {args.against!r} failed: {(checked.stderr.strip().splitlines() or ['no output'])[-1]}")
+        trees = {"this tree": ROOT / "src", args.against: other / "src"}
+        runs: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
+        for i in range(args.runs):
+            for name, src in trees.items():
+                runs[name].append(_time_once(src, args.seed, args.flight_s))
+                r = runs[name][-1]
+                print(f"run {i + 1} {name:>12}: history {r['history']:6.2f}  flight {r['flight']:6.2f}  "
+                      f"whole {r['whole']:6.2f} s")  # fmt: skip
     print(f"medians over {args.runs} runs (seed {args.seed}, {args.flight_s:g} s of flight, one core):")
     for name, rows in runs.items():
         med = {k: statistics.median(r[k] for r in rows) for k in ("history", "flight", "whole")}

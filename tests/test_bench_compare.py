@@ -15,11 +15,12 @@ def _bench(*args):
     return subprocess.run([sys.executable, str(BENCH), *args], capture_output=True, text=True, timeout=600, cwd=ROOT)
 
 
-def test_both_versions_fly_in_turn_and_the_worktree_is_removed():
-    """One short trial of each version, each in its own process; the temporary worktree of the other
-    revision does not outlive the run (a leftover would block the next ``git worktree add``)."""
+def test_both_versions_fly_in_turn_and_the_repository_is_left_as_it_was():
+    """One short trial of each version, each in its own process; the other revision is cloned apart,
+    so nothing is written into this repository's ``.git``."""
     if subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True).returncode != 0:
         pytest.skip("not a git checkout: the comparison needs a revision to check out")
+    before = _git_state()
     result = _bench("--against", "HEAD", "--runs", "1", "--flight-s", "0.1")
     assert result.returncode == 0, result.stderr
     runs = re.findall(r"run 1 +(this tree|HEAD): history +([\d.]+) +flight +([\d.]+) +whole +([\d.]+) s", result.stdout)
@@ -27,7 +28,13 @@ def test_both_versions_fly_in_turn_and_the_worktree_is_removed():
     for _, history, flight, whole in runs:
         assert 0.0 < float(history) <= float(whole) and abs(float(history) + float(flight) - float(whole)) < 0.02
     assert "medians over 1 runs" in result.stdout
-    assert "specfuse-side-by-side-" not in subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout
+    assert _git_state() == before
+
+
+def _git_state() -> dict[str, float]:
+    """Every file under ``.git`` with its modification time."""
+    git = ROOT / ".git"
+    return {str(p.relative_to(git)): p.stat().st_mtime for p in git.rglob("*") if p.is_file()} if git.is_dir() else {}
 
 
 @pytest.mark.parametrize(("args", "word"), [(("--against", "no-such-revision"), "--against"),

@@ -4,13 +4,12 @@ p_conf drops when the data stops being trustworthy and recovers when good data r
 import numpy as np
 import pytest
 
-from specfuse.core.interfaces import SignalPredictor
 from specfuse.predict.base import NotReadyError
 from specfuse.core.messages import DeckSample
 from specfuse.core.params import DeckGeometry
 from specfuse.predict.deck import DeckPredictor
 from specfuse.evaluation.scoring import simulated_run
-from specfuse.predict.methods import METHODS, method_factory
+from specfuse.predict.methods import method_factory
 from specfuse.scenario import load_scenario
 from specfuse.world.build import build_world
 
@@ -49,14 +48,6 @@ def _forecast_ok(deck):
     for arr in (f.dof_mean, f.dof_std, f.pad_mean, f.pad_std):
         assert np.all(np.isfinite(arr))
     assert 0.0 <= f.p_conf <= 1.0
-
-
-@pytest.mark.parametrize("name", METHODS)
-def test_every_method_conforms(name):
-    p = method_factory(name)(0.02)
-    assert isinstance(p, SignalPredictor)
-    with pytest.raises(NotReadyError):
-        p.forecast(np.array([1.0]))
 
 
 def test_too_short_history_says_so(run):

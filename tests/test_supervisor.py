@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from specfuse.control.supervisor import Phase, Supervisor, SupervisorConfig, SupervisorInputs
+from specfuse.control.supervisor import Phase, Rule, Supervisor, SupervisorConfig, SupervisorInputs
 from specfuse.core.errors import InputError
 
 NOMINAL = SupervisorInputs(
@@ -160,3 +160,22 @@ def test_bad_config_is_a_one_line_error():
     flat = Supervisor(SupervisorConfig(abort_error_slope=0.0))
     t = at_touchdown(flat)
     assert run(flat, t, t + 0.1, horizontal_error_m=0.032, clearance_m=0.36) is Phase.DESCEND
+
+
+def test_a_planner_hold_holds_the_approach_until_a_verified_path_returns():
+    sup = Supervisor()
+    assert run(sup, 0.0, 0.5, planner_hold=True) is Phase.HOLD
+    assert run(sup, 0.5, 1.0, planner_hold=True, at_hold_point=True) is Phase.HOLD  # never on to the pad while held
+    assert run(sup, 1.0, 1.1) is Phase.APPROACH
+    held, released = sup.events
+    assert (held.to_phase, held.rule, released.to_phase, released.rule) == (
+        Phase.HOLD, Rule.PLANNER, Phase.APPROACH, Rule.PLANNER)  # fmt: skip
+    assert "no verified path" in held.reason
+    assert run(sup, 1.1, 1.2, at_hold_point=True) is Phase.TRACK
+
+
+def test_a_planner_hold_does_not_outrank_the_battery():
+    sup = Supervisor()
+    assert run(sup, 0.0, 0.5, planner_hold=True) is Phase.HOLD
+    assert run(sup, 0.5, 0.6, planner_hold=True, battery_v=20.0) is Phase.HOVER
+    assert sup.events[-1].rule is Rule.BATTERY

@@ -201,9 +201,10 @@ def test_call_shapes_and_time_range() -> None:
     [
         ({"mean_mps": -1.0}, "mean_mps"),
         ({"altitude_m": 0.0}, "altitude_m"),
-        ({"sigma_mps": (1.0, -0.1, 0.5)}, r"sigma_mps\[1\]"),
-        ({"gusts": (Gust(1.0, 0.0, 2.0, 0.0),)}, r"gusts\[0\].duration_s"),
-        ({"gusts": (Gust(1.0, 2.0, 2.0, 0.0), Gust(1.0, 2.0, -2.0, 0.0))}, r"gusts\[1\].peak_mps"),
+        ({"sigma_mps": (1.0, -0.1, 0.5)}, r"sigma_mps\.1"),
+        ({"gusts": ({"start_s": 1.0, "duration_s": 0.0, "peak_mps": 2.0, "direction_rad": 0.0},)}, r"gusts\.0\.duration_s"),
+        ({"gusts": (Gust(1.0, 2.0, 2.0, 0.0), {"start_s": 1.0, "duration_s": 2.0, "peak_mps": -2.0, "direction_rad": 0.0})},
+         r"gusts\.1\.peak_mps"),
     ],
 )
 def test_bad_parameters_raise_naming_the_field(kwargs: dict, field_name: str) -> None:

@@ -217,13 +217,17 @@ def _with_faults(world: World, faults: Faults, t_start_s: float) -> World:
     return world
 
 
-def run_trial(config: TrialConfig) -> TrialResult:
-    """Simulate one landing trial with the usual parts (deterministic for a given config)."""
+def run_trial(config: TrialConfig, **parts) -> TrialResult:
+    """Simulate one landing trial with the usual parts (deterministic for a given config).
+
+    ``parts`` replace the stack's own (``predictor``, ``estimator``, ``planner``, ``controller``,
+    ``vessel``: see :func:`~specfuse.stack.compose.build_stack`).
+    """
     wall0 = time.perf_counter()
     world = build_world(config.scenario, config.seed, config.warmup_s + WORLD_FLIGHT_S)
     plant = Quadrotor(config.vehicle)
     stack = build_stack(config.stack, config.vehicle.vehicle, world.deck_sensor, world.deck_geometry,
-                        config.sensors.camera_offset_body_m)  # fmt: skip
+                        config.sensors.camera_offset_body_m, **parts)  # fmt: skip
     sensors = UavSensors(config.sensors, np.random.default_rng(TrialSeeds.of(config.seed).sensors), config.stack.dt_s)
     try:
         return simulate(world, plant, stack, sensors, seed=config.seed, faults=config.faults, limits=config.limits,
@@ -260,18 +264,7 @@ def simulate(
 
     deck = world.deck_imu()
     arrive = deck.t + options.link_latency_s
-    k_deck = int(np.searchsorted(arrive, t_start, side="right"))
-    # The last PRIME_S before take-off also go through the velocity matcher, one cycle at a time.
-    n_prime = int(round(min(PRIME_S, t_start) / dt))
-    fed = 0
-    for tick in t_start - dt * np.arange(n_prime, 0, -1):
-        k = int(np.searchsorted(arrive, tick, side="right"))
-        for i in range(fed, k):
-            stack.feed_deck(deck.sample(i))
-        fed = k
-        stack.observe_pad(float(tick))
-    for i in range(fed, k_deck):
-        stack.feed_deck(deck.sample(i))
+    k_deck = _feed_history(stack, deck, arrive, t_start, dt)
     warmup_wall = time.perf_counter() - wall0
 
     grid = t_start + np.arange(steps + 1) * dt
@@ -371,14 +364,6 @@ def simulate(
             final, Outcome.TIMEOUT)
 
     n_log = len(log_uav)
-    pred_err = None
-    if forecasts:
-        t_f = np.array([tf for tf, _ in forecasts])
-        keep = t_f <= grid[n_log - 1] + 1.0 if n_log else t_f < 0
-        truth = world.pad(t_f[keep]).position
-        est = np.array([p for _, p in forecasts])[keep]
-        if len(est):
-            pred_err = float(np.mean(np.linalg.norm(est - truth, axis=1)) * 100.0)
     report = stack.report()
     timings.update({name: list(v) for name, v in report.planner_ms.items() if v})  # the planner's own calls
     summary = {
@@ -395,7 +380,7 @@ def simulate(
         outcome=outcome,
         touchdown=touchdown,
         landing_time_s=None if touchdown is None else touchdown.t_s - t_start,
-        prediction_error_cm=pred_err,
+        prediction_error_cm=_prediction_error_cm(world, forecasts, grid[n_log - 1] if n_log else -math.inf),
         events=tuple(e.to_dict() for e in stack.events),
         cycle_ms=summary,
         wall_s=time.perf_counter() - wall0,
@@ -403,6 +388,36 @@ def simulate(
         log=log,
         velocity_matching=_matching_summary(report, pad_truth, final_refs),
     )
+
+
+def _feed_history(stack: LandingStack, deck, arrive: np.ndarray, t_start: float, dt: float) -> int:
+    """Feed the stack every deck sample that has arrived by take-off; the last ``PRIME_S`` also go through
+    its velocity matcher, one cycle at a time. Returns the index of the first sample not yet fed."""
+    k_deck = int(np.searchsorted(arrive, t_start, side="right"))
+    n_prime = int(round(min(PRIME_S, t_start) / dt))
+    fed = 0
+    for tick in t_start - dt * np.arange(n_prime, 0, -1):
+        k = int(np.searchsorted(arrive, tick, side="right"))
+        for i in range(fed, k):
+            stack.feed_deck(deck.sample(i))
+        fed = k
+        stack.observe_pad(float(tick))
+    for i in range(fed, k_deck):
+        stack.feed_deck(deck.sample(i))
+    return k_deck
+
+
+def _prediction_error_cm(world: World, forecasts: list[tuple[float, np.ndarray]], t_last: float) -> float | None:
+    """Mean distance of the cycles' 1 s pad forecasts from the truth, cm, over those due by ``t_last + 1`` s."""
+    if not forecasts:
+        return None
+    t_f = np.array([tf for tf, _ in forecasts])
+    keep = t_f <= t_last + 1.0
+    if not keep.any():
+        return None
+    truth = world.pad(t_f[keep]).position
+    est = np.array([p for _, p in forecasts])[keep]
+    return float(np.mean(np.linalg.norm(est - truth, axis=1)) * 100.0)
 
 
 _MATCHED_AHEAD_S = 0.5

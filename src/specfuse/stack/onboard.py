@@ -164,8 +164,6 @@ class OnboardStack:
         self._collective = float(collective_n)
         self._saturated = False
         self._started = False
-        self._raw_pad_now: np.ndarray | None = None
-        self._pad_1s: np.ndarray | None = None
 
     @property
     def phase(self) -> Phase:
@@ -209,7 +207,7 @@ class OnboardStack:
     def start(self, t_s: float, position_m: np.ndarray, velocity_mps: np.ndarray, quaternion: np.ndarray) -> None:
         """Initialise the estimator (from the autopilot's first fix) and begin the approach."""
         self.estimator.initialise(t_s, position_m, velocity_mps, quaternion)
-        self.guidance.start(position_m, self._outlook(t_s))
+        self.guidance.start(position_m, self._outlook(t_s)[0])
         self._started = True
 
     # -- the cycle ------------------------------------------------------------------------
@@ -221,12 +219,12 @@ class OnboardStack:
         t0 = clock()
         for sample in deck_samples:
             self.predictor.update(sample)
-        pad = self._outlook(t_s)
+        pad, pad_now, pad_1s = self._outlook(t_s)
         t1 = clock()
         self.estimator.predict(frame.imu, self._collective)
         for fix in frame.gnss:
             self.estimator.update_gnss(fix)
-        self.tracker.record(t_s, self._raw_pad_now)
+        self.tracker.record(t_s, pad_now)
         for tag in frame.tags:
             self.tracker.update(tag, self.estimator.estimate_at(tag.t_measured_s))
         est = self.estimator.estimate
@@ -259,25 +257,25 @@ class OnboardStack:
         self._saturated = cmd.saturated
         ms = [(b - a) * 1e3 for a, b in ((t0, t1), (t1, t2), (t2, t3), (t3, t3b), (t3b, t4), (t4, t5))]
         timings = dict(zip(MODULES, [*ms, sum(ms)]))
-        return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], self._pad_1s, pad.p_conf, cmd.saturated, timings,
+        return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], pad_1s, pad.p_conf, cmd.saturated, timings,
                            pad.times_s[: ref.state.shape[0]], ref.state[:, 3:], unmatched, est.position_m,
                            self._planner_status)  # fmt: skip
 
     # -- helpers --------------------------------------------------------------------------
-    def _outlook(self, t_s: float) -> PadOutlook:
-        """The pad over the horizon from the predictor (no tag offset yet); the mean track if not ready."""
+    def _outlook(self, t_s: float) -> tuple[PadOutlook, np.ndarray, np.ndarray | None]:
+        """The pad over the horizon from the predictor (no tag offset yet; the mean track if not ready), the
+        predicted pad now and the pad forecast ``PREDICTION_SCORE_HORIZON_S`` ahead (None if not ready)."""
         ahead = t_s + self.config.actuation_delay_s + self._grid
         times = np.concatenate([[t_s], ahead, [t_s + PREDICTION_SCORE_HORIZON_S]])
         mean = self.predictor.mean_pad(times)
         try:
             f = self.predictor.forecast(times)
         except NotReadyError:
-            self._raw_pad_now, self._pad_1s = mean[0], None
             m = mean[1:-1]
             zeros, normal = np.zeros_like(m), np.tile([0.0, 0.0, 1.0], (ahead.size, 1))
-            return PadOutlook(ahead, m, zeros, zeros, m, normal, np.zeros(ahead.size),
-                              np.full((ahead.size, 3), np.inf), 0.0, 0.0)  # fmt: skip
-        self._raw_pad_now, self._pad_1s = f.pad_mean[0], f.pad_mean[-1]
+            outlook = PadOutlook(ahead, m, zeros, zeros, m, normal, np.zeros(ahead.size),
+                                 np.full((ahead.size, 3), np.inf), 0.0, 0.0)  # fmt: skip
+            return outlook, mean[0], None
         pos = f.pad_mean[1:-1]
         dt = self.mpc.config.dt_s
         vel = uniform_gradient(pos, dt)
@@ -286,7 +284,8 @@ class OnboardStack:
         normal = f.deck_normal[1:-1]
         incl = np.arccos(np.clip(normal[:, 2], -1.0, 1.0))
         p_conf = self.predictor.p_conf(t_s)
-        return PadOutlook(ahead, pos, vel, acc, mean[1:-1], normal, incl, f.pad_std[1:-1], float(att[0, 2]), p_conf)
+        outlook = PadOutlook(ahead, pos, vel, acc, mean[1:-1], normal, incl, f.pad_std[1:-1], float(att[0, 2]), p_conf)
+        return outlook, f.pad_mean[0], f.pad_mean[-1]
 
     def _planned(self, t_s: float, pad: PadOutlook, state: np.ndarray, ref: Reference) -> Reference:
         """The approach reference from the HPO-RRT* planner, replanned every ``replan_period_s``.

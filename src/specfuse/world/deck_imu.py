@@ -8,6 +8,7 @@ the inertial channels, and optional per-sample dropouts (every channel NaN) and 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,13 @@ class DeckImuSamples:
     def sample(self, i: int) -> DeckSample:
         """Sample ``i`` as the deck unit sends it."""
         return DeckSample.from_channels(float(self.t[i]), self.values[i])
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def __iter__(self) -> Iterator[DeckSample]:
+        """The samples in time order, as the deck unit sends them."""
+        return (self.sample(i) for i in range(self.t.size))
 
     @property
     def attitude_rad(self) -> np.ndarray:

@@ -10,26 +10,18 @@ azimuths counter-clockwise from East, naming where the wind blows toward).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+
 
 import numpy as np
 from scipy import linalg, signal
 
-from specfuse.core.errors import InputError
+from specfuse.core.config import NonNegative, Positive, config
 
 _FT_M = 0.3048
 """Metres per foot (the MIL-F-8785C formulas are in feet)."""
 
 
-def _check(field: str, value: float, rule: str = "finite") -> None:
-    """Raise :class:`InputError` naming ``field`` unless ``value`` is finite and obeys ``rule``."""
-    ok = math.isfinite(value) and {"finite": True, "> 0": value > 0.0, ">= 0": value >= 0.0}[rule]
-    if not ok:
-        rule = "finite" if rule == "finite" else f"finite and {rule}"
-        raise InputError(f"wind: {field}={value!r} is invalid; it must be {rule}")
-
-
-@dataclass(frozen=True)
+@config
 class Gust:
     """Discrete 1-cosine gust ``v(t) = peak/2 (1 - cos(2 pi (t - start)/duration))`` inside the pulse.
 
@@ -38,8 +30,8 @@ class Gust:
     """
 
     start_s: float
-    duration_s: float
-    peak_mps: float
+    duration_s: Positive
+    peak_mps: NonNegative
     direction_rad: float
 
     def speed(self, t: np.ndarray) -> np.ndarray:
@@ -49,7 +41,7 @@ class Gust:
         return np.where((phase >= 0.0) & (phase <= 1.0), pulse, 0.0)
 
 
-@dataclass(frozen=True)
+@config
 class WindParams:
     """Wind description: mean speed (m/s) toward ``direction_rad``, Dryden turbulence, gusts.
 
@@ -57,31 +49,16 @@ class WindParams:
     (u, v, w in m/s) is ``None``.
     """
 
-    mean_mps: float
+    mean_mps: NonNegative
     direction_rad: float
-    altitude_m: float
-    sigma_mps: tuple[float, float, float] | None
+    altitude_m: Positive
+    sigma_mps: tuple[NonNegative, NonNegative, NonNegative] | None
     gusts: tuple[Gust, ...] = ()
-
-    def __post_init__(self) -> None:
-        _check("mean_mps", self.mean_mps, ">= 0")
-        _check("direction_rad", self.direction_rad)
-        _check("altitude_m", self.altitude_m, "> 0")
-        if self.sigma_mps is not None:
-            if len(self.sigma_mps) != 3:
-                msg = f"wind: sigma_mps={self.sigma_mps!r} is invalid; it must be three values (u, v, w)"
-                raise InputError(msg)
-            for i, s in enumerate(self.sigma_mps):
-                _check(f"sigma_mps[{i}]", s, ">= 0")
-        for i, g in enumerate(self.gusts):
-            _check(f"gusts[{i}].start_s", g.start_s)
-            _check(f"gusts[{i}].duration_s", g.duration_s, "> 0")
-            _check(f"gusts[{i}].peak_mps", g.peak_mps, ">= 0")
-            _check(f"gusts[{i}].direction_rad", g.direction_rad)
 
 
 def _altitude_ft(altitude_m: float) -> float:
-    _check("altitude_m", altitude_m, "> 0")
+    if not (math.isfinite(altitude_m) and altitude_m > 0.0):
+        raise ValueError(f"wind: altitude_m={altitude_m!r} is invalid; it must be finite and > 0")
     return min(max(altitude_m / _FT_M, 10.0), 1000.0)
 
 
@@ -165,8 +142,9 @@ class WindField:
     def __init__(
         self, params: WindParams, duration_s: float, rng: np.random.Generator, dt_s: float = 0.01
     ) -> None:
-        _check("duration_s", duration_s, "> 0")
-        _check("dt_s", dt_s, "> 0")
+        for name, value in (("duration_s", duration_s), ("dt_s", dt_s)):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"wind: {name}={value!r} is invalid; it must be finite and > 0")
         self._params = params
         self._dt = float(dt_s)
         self._duration = float(duration_s)

@@ -1,0 +1,6 @@
+"""Onboard estimation: the UAV's own state from its IMU and delayed GNSS, and the pad from the tag camera."""
+
+from specfuse.estimate.estimator import EstimatorConfig, UavEstimate, UavEstimator
+from specfuse.estimate.pad_tracker import PadTracker, TrackerConfig
+
+__all__ = ["EstimatorConfig", "PadTracker", "TrackerConfig", "UavEstimate", "UavEstimator"]

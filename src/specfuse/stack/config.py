@@ -60,7 +60,7 @@ class StackConfig:
 
     def to_yaml(self) -> str:
         """Every field (defaults included) as YAML that :func:`load_stack_config` reads back."""
-        return yaml.safe_dump(to_dict(self), sort_keys=False)
+        return yaml.safe_dump(to_dict(self), sort_keys=False, default_flow_style=None)
 
 
 def load_stack_config(path: str | Path) -> StackConfig:

@@ -76,8 +76,8 @@ class AttitudeGains:
     max_tilt_rad : float
         Largest tilt of the thrust axis from vertical, rad (45 deg, the paper's attitude limit:
         1 g of horizontal acceleration at constant altitude for 1.41 x the hover thrust, on a
-        thrust-to-weight of 3.4. At 35 deg the paper-sim wind's ~25 deg lean left too little to
-        follow the deck while descending: the tilt limit then flagged thrust saturation).
+        thrust-to-weight of 3.4; it leaves room to follow the deck on top of the ~25 deg lean
+        the paper-sim wind needs; ``docs/decisions/0032-attitude-tilt-limit.md``).
     period_s : float
         Command period the gains were placed for and the motor model steps by, s.
     """

@@ -8,7 +8,8 @@ plus an offset that each phase moves toward its own target at a limited speed:
 * ``o_xy`` is the horizontal offset from the pad: the start offset shrinking along a straight
   line at ``approach_speed_mps`` during ``approach``, flown level at the start height (never
   below ``hold_height_m``) so the heaving deck cannot rise into the path; zero afterwards,
-  when ``track`` lowers to the hold height (the planner issue replaces this with HPO-RRT*).
+  when ``track`` lowers to the hold height (a stack with a planner flies the HPO-RRT* plan
+  in ``approach`` instead).
 * ``h`` is the height of the CG above ``base_z``: ``hold_height_m`` in ``track``,
   ``final_height_m`` in ``descend``, below the deck by ``touchdown_overshoot_m`` (so contact
   surely happens) in ``touchdown``, ``hover_height_m`` and ``wave_off_height_m`` in those phases.
@@ -17,11 +18,10 @@ plus an offset that each phase moves toward its own target at a limited speed:
   ``b`` also moves at a limited rate.
 * ``b g n_xy`` is the aim: success is judged by the CG's foot *along the deck normal* ``n``, and
   at contact the CG is the gear height ``g`` from the deck along ``n``, so a CG vertically above
-  the pad lands ``g sin(inclination)`` off it, toward the deck's uphill side (1.4-2.8 cm in the
-  landings outside the envelope over seeds 1-200 before this aim, where the drift pointed the
-  same way).
-  With the heave blend the aim moves to the point ``g n`` from the pad (and the supervisor's
-  horizontal error is measured from there too).
+  the pad would land ``g sin(inclination)`` off it, toward the deck's uphill side (with the
+  touchdown timed for a deck rolled toward the UAV's lean into the wind, also the side the wind
+  pushes it). With the heave blend the aim moves to the point ``g n`` from the pad (and the
+  supervisor's horizontal error is measured from there too).
 
 The velocity and acceleration references follow by differentiating along the horizon.
 A calm touchdown moment: the descent from the final height takes ``T_d`` (the reference's
@@ -30,7 +30,7 @@ descent plus ``contact_lag_s``, the UAV's measured lag behind it); the window is
 UAV will need then: along ``a_pad - a_ext + g e_z``, the pad's forecast acceleration less the
 estimated external acceleration of the wind) and the pad acceleration are both small and no
 moment within ``calm_lookahead_s`` after it is clearly calmer. With ``p_conf`` below
-``timing_p_conf`` the forecast is not trusted for timing and the mismatch now decides instead.
+``timing_p_conf`` the forecast is not trusted for timing and the current mismatch decides instead.
 During the committed descent the supervisor keeps checking the same mismatch, and the
 horizontal error, at the predicted contact (``time_to_contact_s``) and holds off when either
 has grown. In the last ``align_clearance_m`` the thrust axis
@@ -56,11 +56,11 @@ from specfuse.core.numerics import uniform_gradient
 class GuidanceConfig:
     """Heights (CG above the pad surface, m), speeds (m/s) and calm-window thresholds.
 
-    ``contact_lag_s``: how much later than the reference the gear meets the deck, measured as the
-    median over the landed trials of paper-sim seeds 1-200 (0.78 s from the final height to contact
-    against the reference's 0.63 s; 10th-90th percentile 0.10-0.24 s later). The 0.06 s it replaced
-    had been measured on an earlier stack (a 0.60 m final height), so the calm window and the
-    contact checks looked at the deck 0.085 s before the contact (``docs/landing.md``).
+    ``contact_lag_s`` 0.145 s: how much later than the reference's descent the gear meets the deck
+    (the UAV trails its reference down), the median over the landings of paper-sim seeds 1-200 of
+    the time from the final height to contact less the reference's own 0.63 s. The calm window and
+    the contact checks look at the deck that much after the reference's contact
+    (``docs/decisions/0020-contact-lag.md``).
     """
 
     hold_height_m: Positive = 1.5

@@ -90,14 +90,12 @@ _CLOSE_PHASES = (Phase.DESCEND, Phase.TOUCHDOWN)
 class SupervisorConfig:
     """Thresholds of the fail-safe rules (SI; angles in rad).
 
-    ``abort_error_m`` leaves 2 cm of the 5 cm envelope for the drift of the last centimetres, where
-    nothing aborts: with 4 cm, 5 of paper-sim seeds 1-200 touched down 5.05-6.59 cm from the pad
-    centre; with 3 cm those five landed inside the envelope, and seeds 19 and 21 waited out the
-    180 s instead (a wait is a failure the fail-safe may choose; a bad touchdown is not).
-    Higher up the controller still has time to correct, so the limit grows by ``abort_error_slope``
-    (m of error per m of clearance above ``commit_clearance_m``): 4.1 cm where the descent starts,
-    38 cm above the deck. With 3 cm throughout, 14 of the 20 hold-offs on the error in the seeds that
-    timed out (16, 21, 44) came in the first 0.1 s of the descent, 35-41 cm up, at 3.0-4.1 cm.
+    ``abort_error_m`` 3 cm at ``commit_clearance_m`` (6 cm of gear clearance, below which nothing
+    aborts) leaves 2 cm of the 5 cm envelope for the drift of the last centimetres: a wait is a
+    failure the fail-safe may choose, a touchdown off the pad is not. Higher up the controller still
+    has time to correct, so the limit grows by ``abort_error_slope`` (1 cm per 30 cm of clearance) to
+    4.1 cm where the descent starts, 38 cm above the deck, above the 3.5 cm ``final_error_m`` that
+    lets the descent begin (``docs/decisions/0023-hold-off-error-limit.md``, ``0024-hold-off-taper.md``).
     """
 
     battery_min_v: Positive = 21.0

@@ -55,10 +55,10 @@ class EstimatorConfig:
     gnss_noise_m, gnss_vertical_noise_m, gnss_velocity_noise_mps : float
         GNSS noise per axis: horizontal and vertical position, m, and velocity, m/s.
     disturbance_tau_s : float
-        Time constant of the low-pass on the external acceleration, s. The attitude controller
-        cancels this estimate, so its lag is the lag of the gust rejection: in the final phases of
-        paper-sim seeds 1 and 44, 0.1 s instead of 0.3 s cut the RMS horizontal error to the pad
-        from 2.8 to 2.3 cm and from 3.5 to 3.1 cm (0.05 s gained nothing more).
+        Time constant of the low-pass on the external acceleration, s (0.1 s). The attitude
+        controller cancels this estimate, so its lag is the lag of the gust rejection; 0.1 s
+        follows gusts of a few seconds closely while smoothing the raw estimate's noise
+        (``docs/decisions/0033-disturbance-time-constant.md``).
     history_s : float
         How far back a delayed measurement can be applied, s.
     initial_position_std_m, initial_velocity_std_mps, initial_accel_bias_std_mps2 : float

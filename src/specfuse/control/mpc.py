@@ -32,9 +32,9 @@ Solving
 When the MPC is re-solved faster than its prediction step (``solve_period_s < dt_s``, e.g. every
 0.02 s with 0.05 s steps), ``du_0 = u_0 - accel_prev`` is the change over one control period while
 ``du_k`` (k >= 1) are changes over one prediction step; both share ``accel_step_max_mps2``, so the
-applied command may change up to ``dt_s / solve_period_s`` times faster than the plan assumes (the
-plan stays conservative; scaling the first bound down made the realised jerk lag the plan and
-overshoot in closed loop).
+applied command may change up to ``dt_s / solve_period_s`` times faster than the plan assumes: the
+plan stays conservative, and the realised jerk keeps up with the plan (a first bound scaled down to
+the control period would make it lag; ``docs/decisions/0036-mpc-solver-settings.md``).
 
 Cost of a solve (one core, N = 30, 396 variables, 696 constraints): about 0.3 ms median and
 0.6 ms p99 when tracking, 20 iterations warm; 0.5 ms cold. While a speed bound is active the
@@ -71,9 +71,8 @@ _SLACK_COST = 100.0
 """Cost coefficient of a stored slack variable, which is ``slack_penalty / _SLACK_COST`` times the slack.
 
 The scaling matters to OSQP only (its relative dual tolerance contains ``|q|``, and its Ruiz scaling
-sees the slack columns): 1 gave 1e-7 accuracy but 4000-iteration failures for references tens of
-metres away; the raw 1e3 solved those but let the first input drift 1e-3 from the optimum; 100 gave
-1e-5 and solved both (measured while tuning).
+sees the slack columns): scaled to 100, neither the first input's accuracy nor the solves for
+references tens of metres away suffer (``docs/decisions/0036-mpc-solver-settings.md``).
 """
 _TINY = 1e-30
 """Warm-start entries below this magnitude are set to zero (see :func:`_shifted`)."""
@@ -85,14 +84,11 @@ _RHO = 0.1
 class MpcConfig:
     """Horizon, weights, limits and solver settings of :class:`TrackingMpc`.
 
-    The default weights give, unconstrained, closed-loop poles near 3 rad/s horizontally
-    (``-3.2``, ``-3.2 +- 3.2j`` rad/s: a 1 m step settles to 2 cm in about 1.3 s) and near 4 rad/s
-    vertically (``-3.7``, ``-3.8 +- 3.8j``: 1.15 s), stiffer because the deck heaves; a factor 5
-    below the attitude loop (about 18 rad/s, see
-    :mod:`specfuse.control.attitude`), so the attitude lag costs little phase. ``r_increment``
-    weights ``du`` per 0.05 s step (a jerk cost) and is what makes the acceleration command smooth;
+    The default position weights (1000 horizontally, 400 vertically, against 2-3 on the velocity
+    error) make the reference's position what the MPC follows above all; ``r_increment`` weights
+    ``du`` per 0.05 s step (a jerk cost) and is what makes the acceleration command smooth;
     ``r_input`` is a light pull toward the feed-forward acceleration that keeps the problem well
-    conditioned when the reference is consistent with it.
+    conditioned when the reference is consistent with it (``docs/decisions/0034-mpc-weights.md``).
 
     Attributes
     ----------
@@ -112,8 +108,10 @@ class MpcConfig:
         Terminal weight from the discrete algebraic Riccati equation of the input-augmented system
         (on ``[x_N, u_{N-1}]``, see the module docstring); if False, ``Q`` on ``x_N``.
     accel_min_mps2, accel_max_mps2 : tuple of float
-        Hard bounds on ``u``, world acceleration excluding gravity, m/s^2 (6 m/s^2 horizontally is
-        31 deg of tilt; -4 m/s^2 down keeps 60 % of hover thrust).
+        Hard bounds on ``u``, world acceleration excluding gravity, m/s^2: 4 horizontally (about
+        22 deg of tilt at constant altitude), 3 down, 6 up, since close above the deck the UAV
+        follows heave accelerations of ~3 m/s^2 under downdrafts of ~2 m/s^2
+        (``docs/decisions/0035-mpc-acceleration-bounds.md``).
     accel_step_max_mps2 : tuple of float
         Hard bound on ``|du|`` per prediction step, m/s^2 (20 m/s^3 horizontally, about 2 rad/s of
         tilt rate; 30 m/s^3 vertically).
@@ -121,15 +119,15 @@ class MpcConfig:
         Soft bounds on ``|v|`` per axis, m/s.
     slack_penalty : float
         L1 weight of the speed and altitude-floor slacks (per m/s or m, per step). The bound is
-        exact while its multiplier stays below this: with the default weights, a speed bound holds
-        for position errors up to about 20 m (at 40 m a 8 m/s bound let 11 m/s through).
+        exact while its multiplier stays below this, so a large enough position error can buy speed
+        beyond a speed bound: the bounds are a safety net for references the vehicle can follow.
     eps_abs, eps_rel : float
-        OSQP tolerances (1e-4: at 1e-3 the first input can be off by ~0.1 m/s^2).
+        OSQP tolerances (1e-4, tight enough for the first input, the one that is flown).
     max_iter : int
         OSQP iteration limit; reaching it gives the fallback.
     check_termination : int
-        OSQP checks convergence every this many iterations (10 was a little faster here than
-        OSQP's 25 or 5).
+        OSQP checks convergence every this many iterations (10: few iterations run past
+        convergence, and few checks).
     solve_period_s : float or None
         Time between successive solves (the control period), s: the warm start (and the fallback)
         shifts the previous plan by this much. None means ``dt_s``.
@@ -478,8 +476,8 @@ def _shifted(values: np.ndarray, shift: tuple[np.ndarray, np.ndarray, np.ndarray
     """``values`` moved along the horizon by :func:`_shift_indices` output, with tiny entries set to zero.
 
     Flushing matters: held still (a hover with a constant reference), the duals of inactive rows
-    decay geometrically from solve to solve into subnormal numbers, and OSQP's iterations then ran
-    ten times slower (2.4 ms instead of 0.2 ms after about a thousand identical solves).
+    decay geometrically from solve to solve into subnormal numbers, on which OSQP's iterations run
+    about ten times slower.
     """
     lo, hi, w = shift
     out = values[lo] * w + values[hi] * (1.0 - w)

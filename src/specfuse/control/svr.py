@@ -6,11 +6,10 @@ from the last ``history_s`` of the pad's horizontal (world ENU x, y) velocity, h
 velocity evolves ``horizons_s`` ahead, and :func:`velocity_correction` turns its prediction
 into an adjustment of the UAV's velocity reference.
 
-What it learns from matters: on the true ``paper-sim`` pad velocity the 0.5 s prediction has
-about 0.3 of persistence's RMSE, but fed the deck predictor's own nowcast (~0.1 m/s error) it
-reached 0.27-0.28 m/s against the predictor's 0.19 m/s forecast (seeds 1-2, 0.5 s ahead).
-Choose ``weight`` in :func:`velocity_correction` from the measured skill of both, not a
-constant.
+What it learns from matters: fed the deck predictor's own nowcast, which is about 0.1 m/s off
+the truth, its prediction can miss by more than the predictor's forecast, so choose ``weight`` in
+:func:`velocity_correction` from the measured skill of both, not a constant
+(:mod:`specfuse.control.velocity_matching`; ``docs/decisions/0040-svr-weight-by-skill.md``).
 
 Model
     Features: ``n_lags`` samples of the pad's ``(vx, vy)`` spaced ``lag_spacing_s`` apart,
@@ -27,14 +26,13 @@ Kernel
     ``K = alpha exp(-gamma |a - b|^2) + (1 - alpha) (a . b / d + coef0)^degree`` on the
     whitened features (``d`` their number: the ``1/d`` keeps the polynomial's argument O(1)).
     Both parts are positive semi-definite for ``gamma > 0``, ``coef0 >= 0`` and an integer
-    degree, so their convex mix is. The precomputed kernel with libsvm was kept over explicit
-    features (random Fourier features for the RBF and a ``LinearSVR``): on ~300 rows all ten
-    fits took 29 ms against 76 ms with 100 Fourier features and 180 ms with 300 (one core),
-    and the hand evaluation stays exact.
+    degree, so their convex mix is. The kernel matrix is precomputed for libsvm: on a few
+    hundred rows that fits faster than explicit random features would, and the hand evaluation
+    stays exact (``docs/decisions/0038-svr-kernel.md``).
 
 Execution
-    Fitting (10 models; about 90 ms on the default 400 rows, measured in a trial and alone on a
-    2-vCPU host; it grows ~n^2) runs on one background worker thread, at a
+    Fitting (10 models; tens of milliseconds of one core on the default 400 rows, growing ~n^2;
+    ``docs/decisions/0039-svr-schedule.md``) runs on one background worker thread, at a
     lower priority (``worker_nice``); libsvm releases the GIL, so the control thread keeps
     running (it can still wait for the GIL while scikit-learn checks its inputs, ~0.4 ms per
     model). ``maybe_retrain`` only copies the history and submits the job; the finished
@@ -75,27 +73,25 @@ _WHITEN_REL = 1e-6
 class SvrConfig:
     """Kernel, SVR and schedule settings of the pad-velocity SVR (SI units).
 
-    Defaults, chosen by the RMSE of the 0.2-1.0 s predictions over the 20 s after each of
-    several 20 s training windows of ``paper-sim`` deck motion and of noisy sinusoids:
+    Defaults (``docs/decisions/0038-svr-kernel.md``, ``0039-svr-schedule.md``):
 
     * ``alpha`` 0.7 with ``rbf_gamma`` 0.002 (on the whitened features, at most 16): the paper's
       RBF share, made wide. Wave motion is close to a linear process and 20 s holds only three
-      to five periods, so narrower RBFs (gamma 0.01-0.03) or a quadratic polynomial overfit:
-      with ``poly_degree`` 2 the 1 s error exceeded persistence's on ``paper-sim``.
+      to five periods, which a narrow RBF or a quadratic polynomial overfits.
     * ``poly_degree`` 1, ``poly_coef0`` 1.0: the affine autoregressive part, which carries most
       of the prediction.
     * ``penalty_c`` 3.0 and ``epsilon`` 0.2 (in standard deviations of each output's target):
-      the same error as C 10-30 or epsilon 0.05-0.1, with fewer support vectors (~120 of 300)
-      and faster fits.
+      few support vectors (~120 of 300) and fast fits at no cost in error.
     * ``history_s`` 20.0 (subsampled to at most ``max_train_samples`` 400 rows; fit time grows
       ~n^2), ``min_history_s`` 10.0 before the first fit.
     * ``n_lags`` 8 spaced ``lag_spacing_s`` 0.12 s: the last 0.84 s, enough to tell phase and
       frequency of 4-8 s waves.
     * ``horizons_s`` 0.2 to 1.0 s: the final approach (actuation delay plus the MPC horizon).
-    * ``retrain_period_s`` 2.0: the sea state changes over minutes; a fit takes ~30 ms of one core.
+    * ``retrain_period_s`` 2.0: the sea state changes over minutes, and a fit every 2 s takes a
+      small share of one core.
     * ``worker_nice`` 5: the fitting thread's niceness increment (Linux), so that on a shared
-      core a fit takes mostly spare CPU (one pinned core: p99 of a ``predict`` during a fit
-      0.1 ms instead of 3 ms, the fit ~130 ms of wall time instead of ~80 ms); 0 leaves it.
+      core a fit takes mostly spare CPU and a ``predict`` during a fit is not held up (the fit
+      itself then takes longer, ~130 ms of wall time on one pinned core); 0 leaves it.
     * ``swap_delay_s`` None: install each model as soon as its fit ends (real time). A number
       makes the swap reproducible for simulation: the model started at ``t`` is installed by
       the first ``maybe_retrain`` at or after ``t + swap_delay_s`` (observation time), which

@@ -34,7 +34,8 @@ class MatcherConfig:
     """The SVR's settings and how its skill is measured (s).
 
     ``svr.swap_delay_s`` 0.5 makes each retrained model take effect at a fixed time after its fit
-    started, so simulated trials repeat exactly (a fit takes ~30-130 ms).
+    started, so simulated trials repeat exactly; 0.5 s is well beyond a fit's duration (tens of
+    milliseconds, ~130 ms on a loaded core).
     """
 
     svr: SvrConfig = SvrConfig(swap_delay_s=0.5)

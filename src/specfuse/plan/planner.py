@@ -12,7 +12,9 @@ iterations later, within ``replan_search_budget_s`` = 4 ms; its smoothing runs
 ``replan_sqp_iterations`` = 1 SQP iteration from a fine fit that is already close to the last plan.
 
 Budgets: the tree search stops at ``rrt.time_budget_s`` (8 ms); the smoother does not start another
-time-stretch attempt after ``time_budget_s`` (12 ms) from the call. Never an infeasible reference:
+time-stretch attempt after ``time_budget_s`` (12 ms) from the call. (The onboard stack of a simulated
+trial turns the budgets off and limits iterations instead, so a trial depends only on its seed:
+:func:`specfuse.stack.compose.planner_for`.) Never an infeasible reference:
 a plan is returned only after it verifies on a dense grid
 (clearance, tilt, per-motor thrust, speed, acceleration). Otherwise the last safe trajectory is
 kept if it still verifies against the new map and the UAV is within ``replan_deviation_m`` of it

@@ -56,7 +56,8 @@ class RrtConfig:
     """Search parameters (module docstring).
 
     Defaults, sized for a search of a few milliseconds in a ~20 m approach scene: ``step_m`` 5 m
-    (longer steps found a way around the mast in half the iterations of 2-3 m); ``goal_bias`` 0.15;
+    (long steps find a way around the mast in few iterations,
+    ``docs/decisions/0043-rrt-step-and-sqp-iterations.md``); ``goal_bias`` 0.15;
     speeds sampled in ``[0.3, 1] * max_speed``; ``improve_iterations`` 4 after the first solution
     (the shortcutting and SQP that follow do most of the improving); ``max_iterations`` 400 and
     ``time_budget_s`` 8 ms, whichever comes first; edges checked about ``check_spacing_m`` 0.5 m of

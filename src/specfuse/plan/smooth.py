@@ -22,9 +22,9 @@ SQP
     acceleration box already implies them (it does for the defaults); the acceleration and speed
     boxes per axis; and a trust region on the positions. Each iterate is one OSQP solve on a fixed
     sparsity pattern (set up once per optimiser, updated and warm-started), and the jerks are then
-    re-integrated from the start state so the knots obey the dynamics exactly. Measured on the
-    mast-detour test problem: two such iterations 2.5-4 ms, SLSQP on the same problem (condensed,
-    exact clearance constraints, analytic Jacobians) 19 ms over 27 iterations; so OSQP.
+    re-integrated from the start state so the knots obey the dynamics exactly. A few such
+    iterations take milliseconds, several times less than a dense SQP solver on the same problem
+    (``docs/decisions/0044-sqp-by-osqp.md``).
     Every iterate is verified on a dense grid against the exact constraints; the best verified one
     is returned, else the fine trajectory if it verifies; if neither does, the plan is stretched in
     time and tried again (see :meth:`TrajectoryOptimizer.optimize`), else nothing is returned.
@@ -63,10 +63,11 @@ class SmoothConfig:
     ``n_segments`` 16 (a 10 s plan at 0.6 s: the QP stays near 300 variables); ``q_accel`` 1 and
     ``r_velocity`` 0.05 (s^4/m^2, s^2/m^2): acceleration dominates, the velocity term only stops
     wasted motion; ``jerk_weight`` 0.01 keeps the jerk bounded; ``track_weight`` 2 keeps the fine
-    fit near the free path without forcing the tree's corners; one SQP iteration (on 42 test
-    problems one, two and three iterations all verified every time at the same mean cost ``C``,
-    2.9 / 4.4 / 5.8 ms) with a 2 m trust region and a 5 cm clearance buffer (the linearisation is checked at three points per segment,
-    the verification every ``verify_step_s`` 50 ms); ``hard_penalty`` 1000 on the hard-margin slack;
+    fit near the free path without forcing the tree's corners; one SQP iteration (more cost time
+    and gain nothing in cost or verification: ``docs/decisions/0043-rrt-step-and-sqp-iterations.md``)
+    with a 2 m trust region and a 5 cm clearance buffer (the linearisation is checked at three
+    points per segment, the verification every ``verify_step_s`` 50 ms); ``hard_penalty`` 1000 on
+    the hard-margin slack;
     at most three 1.25x time stretches up to 2x; OSQP to 1e-3 within 400 iterations.
     """
 

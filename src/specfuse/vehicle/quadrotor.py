@@ -31,8 +31,8 @@ Integration
     renormalised after each. Thrust, moments and wind are evaluated for every RK4 stage of the
     control period in one vectorised call each; the wind is sampled at the position held at
     the start of the period (the UAV moves well under a metre in 20 ms, against Dryden scale
-    lengths of tens of metres). The 13-element rigid-body derivative itself is scalar Python:
-    numpy's per-call overhead on 3-vectors made it about five times slower.
+    lengths of tens of metres). The 13-element rigid-body derivative itself is scalar Python,
+    where numpy's per-call overhead on 3-vectors would dominate (``docs/decisions/0050-rk4-rate.md``).
 """
 
 from __future__ import annotations
@@ -222,8 +222,8 @@ class QuadrotorDynamics:
         Physical parameters (stored, never modified).
     rate_hz : float, optional
         RK4 substep rate, Hz, at least :data:`MIN_RATE_HZ`; each control period is split into
-        ``ceil(dt * rate_hz)`` equal substeps (200 Hz ends 2 s of random differential thrust in a
-        gusty wind 1.4e-8 m from a 6400 Hz integration).
+        ``ceil(dt * rate_hz)`` equal substeps (at 200 Hz, four per 20 ms period, 2 s of random
+        differential thrust in a gusty wind end 1.4e-8 m from a 6400 Hz integration).
     """
 
     def __init__(self, params: QuadrotorParams, rate_hz: float = 200.0) -> None:

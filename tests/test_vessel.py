@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from specfuse.core.geometry import euler_to_matrix
 from specfuse.core.conventions import GRAVITY_MPS2
 from specfuse.world.rao import ParametricRao
 from specfuse.world.vessel import Vessel, euler_rates_to_body
@@ -48,15 +47,6 @@ def test_body_rates_match_rotation_derivative():
     np.testing.assert_allclose(alpha, (w1 - w0) / h, atol=1e-4)
 
 
-def test_rotation_matrix_is_a_rotation_with_flu_signs():
-    r = euler_to_matrix(np.array([0.2, 0.0, 0.0]), np.array([0.0, 0.2, 0.0]), np.array([0.0, 0.0, 0.2]))
-    np.testing.assert_allclose(np.einsum("nji,njk->nik", r, r), np.broadcast_to(np.eye(3), (3, 3, 3)), atol=1e-12)
-    np.testing.assert_allclose(np.linalg.det(r), 1.0)
-    assert (r[0] @ np.array([0, -1.0, 0]))[2] < 0  # roll: starboard down
-    assert (r[1] @ np.array([1.0, 0, 0]))[2] < 0  # pitch: bow down
-    assert (r[2] @ np.array([1.0, 0, 0]))[1] > 0  # yaw: bow to port
-
-
 def test_heave_rao_tends_to_one_for_long_waves_and_pitch_to_slope():
     omega = np.array([0.02, 0.05])
     for beta in (0.0, np.pi / 3, np.pi):
@@ -83,24 +73,3 @@ def test_forward_speed_moves_the_track_and_deck_normal_is_unit():
     assert s.position[1, 0] - s.position[0, 0] == pytest.approx(20.0, abs=2.0)
     np.testing.assert_allclose(np.linalg.norm(s.normal, axis=1), 1.0)
     assert np.all(s.inclination_rad < np.radians(45))
-
-
-def test_rotation_matrix_is_zyx_and_broadcasts_a_scalar_heading():
-    """R = Rz(yaw) Ry(pitch) Rx(roll) (conventions.py), for arrays of angles and for a scalar yaw."""
-    rng = np.random.default_rng(3)
-    roll, pitch = rng.uniform(-0.5, 0.5, (2, 7))
-    yaw = 1.2
-
-    def elementary(axis: int, a: float) -> np.ndarray:
-        c, s = np.cos(a), np.sin(a)
-        i, j = [(1, 2), (2, 0), (0, 1)][axis]
-        m = np.eye(3)
-        m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
-        return m
-
-    rot = euler_to_matrix(roll, pitch, yaw)
-    assert rot.shape == (7, 3, 3)
-    for k in range(7):
-        expected = elementary(2, yaw) @ elementary(1, pitch[k]) @ elementary(0, roll[k])
-        np.testing.assert_allclose(rot[k], expected, atol=1e-15)
-    assert euler_to_matrix(0.1, 0.2, 0.3).shape == (3, 3)

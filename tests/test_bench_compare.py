@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # flies whole trials
+
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "bench" / "side_by_side.py"
 

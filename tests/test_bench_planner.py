@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # flies whole trials
+
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "planner.py"
 
 

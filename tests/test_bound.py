@@ -181,6 +181,7 @@ def test_block_means_every_0p1_s_lose_little_against_every_imu_sample(scenario, 
         predictability_bound(scenario, dt_s=0.03)  # not a whole number of 50 Hz samples
 
 
+@pytest.mark.slow
 def test_least_squares_on_a_simulated_record_reaches_the_bound(scenario, bound):
     ls = least_squares_rmse(scenario, 0, bound.horizons_s, 30.0, DT, train_s=3600.0, test_s=1800.0)
     ratio = ls / bound.dof_rmse

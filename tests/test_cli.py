@@ -66,6 +66,7 @@ def test_predict_replays_its_own_export_without_options(exported, tmp_path):
     assert plot.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_predict_on_a_csv_log_with_a_map_in_degrees(exported, tmp_path):
     cols, _ = read_table(exported)
     keep = np.ones(cols["t"].size, bool)

@@ -23,6 +23,8 @@ from specfuse.core.geometry import matrix_to_quat
 from specfuse.vehicle.quadrotor import POSITION, QUATERNION, VELOCITY, X40, QuadrotorDynamics, rigid_body_state
 from specfuse.world.build import build_world
 
+pytestmark = pytest.mark.slow  # flies whole trials
+
 PAPER = load_scenario("paper-sim")
 # The default 300 s of deck history before take-off (a ship's predictor runs long before a landing).
 FAST = dict(max_flight_s=25.0)

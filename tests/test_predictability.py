@@ -18,6 +18,7 @@ from specfuse.scenario import load_scenario
 TOLERANCE = 0.8
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "scenario, methods",
     [("paper-sim", ["specfuse", "fft-kf", "ar", "persistence"]), ("sea-state-3", ["specfuse", "ar"]), ("sea-state-5", ["specfuse", "ar"])],

@@ -1,6 +1,6 @@
-"""Errors that reach the user as one clear line (the CLI turns them into exit code 2)."""
+"""Errors and warnings that reach the user as one clear line (the CLI turns errors into exit code 2)."""
 
-__all__ = ["InputError"]
+__all__ = ["InputError", "InputWarning"]
 
 
 class InputError(ValueError):
@@ -8,3 +8,7 @@ class InputError(ValueError):
 
     The message names what was wrong and the offending value, on one line.
     """
+
+
+class InputWarning(UserWarning):
+    """A user-supplied value the program accepts but doubts: one line on stderr, and the run goes on."""

@@ -69,10 +69,11 @@ def test_unknown_preset_lists_the_known_ones():
         load_scenario("paper-simm")
 
 
-def test_show_output_loads_back_identically(paper_sim, tmp_path):
+def test_show_output_loads_back_identically_named_after_its_file(paper_sim, tmp_path):
     path = tmp_path / "mine.yaml"
     path.write_text(paper_sim.to_yaml())
-    assert load_scenario(str(path)) == paper_sim
+    assert "name" not in yaml.safe_load(path.read_text())
+    assert load_scenario(str(path)) == paper_sim.model_copy(update={"name": "mine"})
 
 
 def _cli(*args):

@@ -3,31 +3,81 @@
 A scenario is a YAML file (see docs/scenarios.md) loaded into frozen pydantic models.
 Angles are given in degrees and rates in Hz here, at the edge, and converted to SI by
 the code that builds the world. Any invalid value raises :class:`~specfuse.core.errors.InputError`
-with one line naming the field and the value.
+with one line naming the field and the value; a sea, a hull speed or a wind the models cannot
+represent is refused with its limit named, and one a user may mean (a stress test) passes with an
+:class:`~specfuse.core.errors.InputWarning` (docs/scenarios.md, "Physical limits").
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from specfuse.core.config import CONFIG_RULES, Fraction, NonNegative, Positive, describe_error
-from specfuse.core.errors import InputError
+from specfuse.core.config import CONFIG_RULES, Fraction, NonNegative, Positive, describe_error, read_yaml_mapping, short_repr
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.errors import InputError, InputWarning
 from specfuse.core.params import DeckSensorModel
 
 __all__ = [
     "DeckImuSpec", "GustSpec", "ParametricRaoSpec", "Scenario", "VesselSpec", "WaveSpec", "WindSpec", "load_scenario",
-    "parse_scenario", "preset_names",
+    "hull_length_m", "limiting_steepness", "parse_scenario", "preset_names", "wave_steepness",
 ]  # fmt: skip
 
 PRESET_DIR = Path(__file__).parent / "scenarios"
 
 DampingRatio = Annotated[float, Field(gt=0, lt=1)]
 Vector3 = tuple[float, float, float]
+def _printable(text: str) -> str:
+    if not text.isprintable():
+        raise ValueError(f"name {short_repr(text)} must be printable characters on one line")
+    return text
+
+
+ScenarioName = Annotated[str, Field(min_length=1, max_length=100), AfterValidator(_printable)]
+"""A scenario's label in tables, titles and results: 1-100 characters on one line."""
+
+USV55_LENGTH_M = 5.5
+"""Length of the hull of the ``bem-usv55`` RAO table, m (docs/hydrodynamics.md)."""
+HS_WARN_HULL_LENGTHS = 1.0
+"""Waves higher (Hs) than the hull is long are a stress test: accepted with a warning."""
+HS_MAX_HULL_LENGTHS = 2.0
+"""Waves higher (Hs) than twice the hull's length are refused (docs/decisions/0060-hostile-input-limits.md)."""
+FROUDE_WARN = 0.4
+"""Length Froude number ``U / sqrt(g L)`` of a displacement hull's "hull speed": above it, a warning."""
+FROUDE_MAX = 1.0
+"""Above this Froude number a hull planes, which zero-speed RAOs cannot represent: refused."""
+WIND_WARN_MPS = 20.0
+"""Mean wind plus the largest gust above which a small quadrotor (the X40 holds about 23 m/s at its
+45 deg tilt limit) cannot hold station: a warning (the fail-safe must answer it)."""
+WIND_MAX_MPS = 120.0
+"""Any wind speed above this is refused: more than any wind measured at the surface (113 m/s)."""
+
+
+def wave_steepness(hs_m: float, tp_s: float) -> float:
+    """Significant steepness ``S_p = 2 pi Hs / (g Tp^2)`` (Hs over the deep-water peak wavelength)."""
+    return 2.0 * math.pi * hs_m / (GRAVITY_MPS2 * tp_s**2)
+
+
+def limiting_steepness(tp_s: float) -> float:
+    """DNV-RP-C205's limiting significant steepness: 1/15 for Tp <= 8 s, 1/25 for Tp >= 15 s, linear between."""
+    return 1.0 / 15.0 + (1.0 / 25.0 - 1.0 / 15.0) * min(max((tp_s - 8.0) / 7.0, 0.0), 1.0)
+
+
+def _shortest_tp(hs_m: float) -> float:
+    """The shortest peak period (s) at which a sea of ``hs_m`` is not steeper than the limit (bisection;
+    the limiting height grows monotonically with Tp)."""
+    lo, hi = 0.0, 1.0
+    while wave_steepness(hs_m, hi) > limiting_steepness(hi):
+        lo, hi = hi, 2.0 * hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if wave_steepness(hs_m, mid) > limiting_steepness(mid) else (lo, mid)
+    return hi
 
 
 class _Model(BaseModel):
@@ -49,6 +99,7 @@ class WaveSpec(_Model):
     def peak_enhancement(self) -> float:
         """The gamma actually used (1 for Pierson-Moskowitz)."""
         return 1.0 if self.spectrum == "pierson-moskowitz" else self.gamma
+
 
 
 class ParametricRaoSpec(_Model):
@@ -92,7 +143,7 @@ class WindSpec(_Model):
     direction_deg: float = 180.0
     sigma_mps: NonNegative | tuple[NonNegative, NonNegative, NonNegative] | None = None
     altitude_m: Positive = 10.0
-    gusts: tuple[GustSpec, ...] = ()
+    gusts: Annotated[tuple[GustSpec, ...], Field(max_length=100)] = ()
 
     @property
     def sigma_uvw(self) -> tuple[float, float, float] | None:
@@ -100,6 +151,25 @@ class WindSpec(_Model):
         if self.sigma_mps is None or isinstance(self.sigma_mps, tuple):
             return self.sigma_mps
         return (self.sigma_mps,) * 3
+
+    @property
+    def top_mps(self) -> float:
+        """The mean wind plus the largest gust's peak, m/s."""
+        return self.mean_mps + max((g.peak_mps for g in self.gusts), default=0.0)
+
+    @model_validator(mode="after")
+    def _within_any_wind(self) -> WindSpec:
+        """Refuse winds beyond any measured at the surface; warn where a small quadrotor cannot hold station."""
+        for name, value in (("mean_mps", self.mean_mps), ("mean_mps + the largest gust's peak_mps", self.top_mps),
+                            ("sigma_mps", max(self.sigma_uvw or (0.0,)))):  # fmt: skip
+            if value > WIND_MAX_MPS:
+                raise ValueError(f"wind: {name} {value:g} m/s is over {WIND_MAX_MPS:g} m/s, more than any wind "
+                                 "measured at the surface (113 m/s)")  # fmt: skip
+        if self.top_mps > WIND_WARN_MPS:
+            warnings.warn(f"wind of {self.top_mps:g} m/s (mean plus the largest gust) is more than a small "
+                          f"quadrotor holds station in (about {WIND_WARN_MPS:g} m/s): the flight may drift "
+                          "away", InputWarning, stacklevel=2)  # fmt: skip
+        return self
 
 
 class DeckImuSpec(_Model):
@@ -132,7 +202,7 @@ class DeckImuSpec(_Model):
 class Scenario(_Model):
     """One simulated world: waves, vessel, wind and the deck sensors."""
 
-    name: str
+    name: ScenarioName
     description: str = ""
     waves: WaveSpec
     vessel: VesselSpec = VesselSpec()
@@ -140,8 +210,49 @@ class Scenario(_Model):
     deck_imu: DeckImuSpec = DeckImuSpec()
 
     def to_yaml(self) -> str:
-        """The full scenario (defaults included) as YAML a user can edit and load back."""
-        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+        """The full scenario (defaults included) as YAML to edit and load back; without ``name``, which a
+        file takes from its own name."""
+        return yaml.safe_dump(self.model_dump(mode="json", exclude={"name"}), sort_keys=False)
+
+    @model_validator(mode="after")
+    def _within_the_hull(self) -> Scenario:
+        """Refuse a sea, a speed or a sensor position the hull's linear RAOs cannot represent; warn on a stress test."""
+        length = hull_length_m(self.vessel)
+        hs = self.waves.hs_m
+        if hs > HS_MAX_HULL_LENGTHS * length:
+            raise ValueError(f"waves: hs_m {hs:g} m is more than {HS_MAX_HULL_LENGTHS:g} times the {length:g} m "
+                             f"hull's length (limit {HS_MAX_HULL_LENGTHS * length:g} m), far beyond what its "
+                             "linear RAOs can say of it")  # fmt: skip
+        steep, limit = wave_steepness(hs, self.waves.tp_s), limiting_steepness(self.waves.tp_s)
+        if steep > limit:
+            raise ValueError(
+                f"waves: hs_m {hs:g} m at tp_s {self.waves.tp_s:g} s is a sea steeper than waves can be "
+                f"(2 pi Hs / (g Tp^2) = {steep:.3g}, over the breaking limit 1/{1 / limit:.3g} of DNV-RP-C205): "
+                f"give tp_s >= {_shortest_tp(hs):.3g} s for this hs_m"
+            )
+        if hs > HS_WARN_HULL_LENGTHS * length:
+            warnings.warn(f"waves: hs_m {hs:g} m is higher than the {length:g} m hull is long: a stress test "
+                          "far outside any small craft's seakeeping", InputWarning, stacklevel=2)  # fmt: skip
+        froude = self.vessel.speed_mps / math.sqrt(GRAVITY_MPS2 * length)
+        if froude > FROUDE_MAX:
+            raise ValueError(f"vessel: speed_mps {self.vessel.speed_mps:g} m/s is a Froude number of {froude:.2g} "
+                             f"on the {length:g} m hull: it would plane, which zero-speed RAOs cannot represent "
+                             f"(limit {FROUDE_MAX * math.sqrt(GRAVITY_MPS2 * length):.3g} m/s)")  # fmt: skip
+        if froude > FROUDE_WARN:
+            warnings.warn(f"vessel: speed_mps {self.vessel.speed_mps:g} m/s is past the {length:g} m hull's "
+                          f"displacement speed ({FROUDE_WARN * math.sqrt(GRAVITY_MPS2 * length):.3g} m/s, Froude "
+                          f"{FROUDE_WARN:g}): its zero-speed RAOs are rough there", InputWarning, stacklevel=2)  # fmt: skip
+        for field in ("pad_offset_m", "imu_offset_m"):
+            offset = getattr(self.vessel, field)
+            if math.hypot(*offset) > length:
+                raise ValueError(f"vessel: {field} {short_repr(offset)} m lies {math.hypot(*offset):.3g} m from "
+                                 f"the CG, off the {length:g} m hull")  # fmt: skip
+        return self
+
+
+def hull_length_m(vessel: VesselSpec) -> float:
+    """Length of the hull the vessel's RAOs describe, m."""
+    return USV55_LENGTH_M if vessel.rao == "bem-usv55" else vessel.parametric.length_m
 
 
 def preset_names() -> list[str]:
@@ -149,13 +260,18 @@ def preset_names() -> list[str]:
     return sorted((p.stem for p in PRESET_DIR.glob("*.yaml")), key=_natural_key)
 
 
-def load_scenario(name_or_path: str) -> Scenario:
-    """Load a preset by name or a scenario YAML file by path.
+def load_scenario(name_or_path: str, name: str | None = None) -> Scenario:
+    """Load a preset by name or a scenario YAML file by path, named ``name`` or else after the file.
+
+    A file's scenario is called by the file's stem (``my.yaml`` is ``my``), never by the ``name:``
+    field inside it, which a copied preset carries along: a ``name:`` that differs is ignored with a
+    warning.
 
     Raises
     ------
     InputError
-        Unknown preset, unreadable file, bad YAML, or an invalid field (one line).
+        Unknown preset; a file that is unreadable, not a file, too large, not UTF-8 text, not YAML or
+        not a mapping; an invalid field or a sea the models cannot represent (one line).
     """
     path = Path(name_or_path)
     if path.suffix.lower() not in (".yaml", ".yml"):
@@ -165,25 +281,36 @@ def load_scenario(name_or_path: str) -> Scenario:
                 " or give a path to a .yaml file)"
             )
         path = PRESET_DIR / f"{name_or_path}.yaml"
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise InputError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise InputError(f"scenario file {str(path)!r} is not valid YAML{where}") from None
+    if name is not None and not _is_name(name):
+        raise InputError(f"--name {short_repr(name)} must be 1-100 characters on one line")
+    if name is None and not _is_name(path.stem):
+        raise InputError(f"scenario file {str(path)!r}: its name {short_repr(path.stem)} must be 1-100 characters on "
+                         "one line (rename the file or give --name)")  # fmt: skip
+    raw = read_yaml_mapping(path, what="scenario file")
+    written = raw.pop("name", None)
+    if name is None and written is not None and written != path.stem:
+        warnings.warn(f"{path}: name {short_repr(written)} in the file is ignored: the scenario is named "
+                      f"{path.stem!r} after its file (--name to choose)", InputWarning, stacklevel=2)  # fmt: skip
+    return parse_scenario(raw, source=str(path), name=path.stem if name is None else name)
+
+
+def _is_name(text: str) -> bool:
+    return 1 <= len(text) <= 100 and text.isprintable()
+
+
+def parse_scenario(raw: dict, source: str = "scenario", name: str | None = None) -> Scenario:
+    """Validate a mapping into a :class:`Scenario` (``name``, if given, over the mapping's), or raise a one-line InputError."""
     if not isinstance(raw, dict):
-        raise InputError(f"scenario file {str(path)!r} must hold a mapping of fields")
-    return parse_scenario(raw, source=str(path))
-
-
-def parse_scenario(raw: dict, source: str = "scenario") -> Scenario:
-    """Validate a mapping into a :class:`Scenario`, or raise a one-line InputError."""
+        raise InputError(f"{source}: a scenario is a mapping of fields, not a {type(raw).__name__}")
     try:
-        return Scenario.model_validate(raw)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            scenario = Scenario.model_validate(raw if name is None else {**raw, "name": name})
     except ValidationError as exc:
         raise InputError(f"{source}: {describe_error(exc)}") from None
+    for w in caught:  # the validators' warnings, now naming the file
+        warnings.warn(f"{source}: {w.message}" if issubclass(w.category, InputWarning) else w.message, w.category, stacklevel=2)
+    return scenario
 
 
 def _natural_key(name: str) -> tuple:

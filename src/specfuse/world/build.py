@@ -7,22 +7,85 @@ the deck sensor, so each part is reproducible on its own.
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
+from specfuse.core.conventions import GRAVITY_MPS2
+from specfuse.core.errors import InputError, InputWarning
 from specfuse.core.params import DeckGeometry, DeckSensorModel
 from specfuse.scenario import Scenario
+from specfuse.world.spectrum import frequency_band
 from specfuse.world.deck_imu import DeckImuSamples, sample_deck_imu
 from specfuse.world.rao import ParametricRao, RaoModel, RaoTable
 from specfuse.world.vessel import DeckState, Vessel
 from specfuse.world.waves import WaveComponents, realise
 from specfuse.world.wind import Gust, WindField, WindParams
 
-__all__ = ["World", "build_world", "rao_model", "wind_params"]
+__all__ = ["MEMORY_BUDGET_BYTES", "World", "build_world", "check_memory", "check_record_length", "memory_estimate_bytes",
+           "rao_model", "wind_params"]  # fmt: skip
 
 _DEG = np.pi / 180.0
+
+MEMORY_BUDGET_BYTES = 4 * 2**30
+"""Most memory a world and its sampled records may take: 4 GiB (a run over it is refused before it starts)."""
+_WIND_STEP_S = 0.01
+_WIND_BYTES_PER_STEP = 200
+"""The wind record per 0.01 s step: five normals, three turbulence series and the filters' temporaries."""
+_DECK_BYTES_PER_SAMPLE = 1000
+"""A sampled deck record per sample: twelve channels, six DoF at three orders, the pad's kinematics."""
+
+
+def memory_estimate_bytes(scenario: Scenario, duration_s: float) -> float:
+    """Bytes a world of ``duration_s`` and its sampled deck record take, counting the harmonic sum's
+    ``n_components / 256`` complex blocks per sample: an upper estimate (``specfuse sea`` grows by about a
+    third of it, docs/decisions/0060-hostile-input-limits.md)."""
+    per_sample = _DECK_BYTES_PER_SAMPLE + 16.0 * scenario.waves.n_components / 64.0
+    return duration_s * (_WIND_BYTES_PER_STEP / _WIND_STEP_S + scenario.deck_imu.rate_hz * per_sample)
+
+
+def check_memory(scenario: Scenario, duration_s: float, what: str = "duration_s") -> None:
+    """Refuse, before anything is allocated, a duration whose world would not fit :data:`MEMORY_BUDGET_BYTES`."""
+    need = memory_estimate_bytes(scenario, duration_s)
+    if need > MEMORY_BUDGET_BYTES:
+        longest = duration_s * MEMORY_BUDGET_BYTES / need
+        raise InputError(f"{what} {duration_s:g} s of {scenario.name} needs about {need / 2**30:.3g} GiB, over "
+                         f"the {MEMORY_BUDGET_BYTES / 2**30:g} GiB budget: at most {longest:.4g} s")  # fmt: skip
+
+
+def _encounter_band(scenario: Scenario) -> tuple[float, float]:
+    """The sea's 99.9 % energy band (rad/s) and the highest encounter frequency it can reach at the vessel's speed."""
+    ws = scenario.waves
+    lo, hi = frequency_band(ws.hs_m, ws.tp_s, ws.peak_enhancement)
+    return hi - lo, hi + hi**2 / GRAVITY_MPS2 * scenario.vessel.speed_mps
+
+
+def _check_aliasing(scenario: Scenario) -> None:
+    _, top = _encounter_band(scenario)
+    rate = scenario.deck_imu.rate_hz
+    if math.pi * rate < top:
+        warnings.warn(f"{scenario.name}: deck_imu.rate_hz {rate:g} Hz is under twice the deck's highest encounter "
+                      f"frequency ({top / math.pi:.3g} Hz): the deck record aliases", InputWarning, stacklevel=3)  # fmt: skip
+
+
+def check_record_length(scenario: Scenario, duration_s: float) -> None:
+    """Warn when a record is long enough to resolve the sea's separate sinusoids.
+
+    The sea is ``n_components`` sines spread over its band; a record longer than ``2 pi n / band``
+    has a finer frequency resolution than their spacing, so it is a sum of distinguishable lines (a
+    method given all of it could fit them) instead of a sea with a continuous spectrum.
+    """
+    width, _ = _encounter_band(scenario)
+    n = scenario.waves.n_components
+    resolved_after = 2.0 * math.pi * n / width
+    if duration_s > resolved_after:
+        wanted = min(math.ceil(duration_s * width / (2.0 * math.pi)), 20000)
+        warnings.warn(f"{scenario.name}: a {duration_s:g} s record resolves the sea's {n} separate sines (after "
+                      f"{resolved_after:.0f} s); give waves.n_components >= {wanted} or a shorter duration",
+                      InputWarning, stacklevel=2)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -98,9 +161,15 @@ def wind_params(scenario: Scenario) -> WindParams:
 
 
 def build_world(scenario: Scenario, seed: int, duration_s: float) -> World:
-    """Realise the scenario for ``duration_s`` seconds with the given seed."""
-    if duration_s <= 0:
-        raise ValueError(f"duration_s must be positive, got {duration_s}")
+    """Realise the scenario for ``duration_s`` seconds with the given seed.
+
+    A duration whose world would not fit :data:`MEMORY_BUDGET_BYTES` is an InputError before anything
+    is allocated; a deck sensor too slow for the sea's encounter frequencies is warned of.
+    """
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"duration_s must be positive and finite, got {duration_s}")
+    check_memory(scenario, duration_s)
+    _check_aliasing(scenario)
     wave_seed, wind_seed, imu_seed = np.random.SeedSequence(seed).spawn(3)
     ws = scenario.waves
     waves = realise(

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from specfuse.cli import main
-from specfuse.core.errors import InputError
+from specfuse.core.errors import InputError, InputWarning
 from specfuse.scenario import load_scenario
 from specfuse.sim.campaign import done_seeds, run_campaign, success_interval, summarise
 from specfuse.sim.faults import Faults
@@ -122,11 +122,13 @@ def test_campaign_appends_results_and_resumes(tmp_path):
     first = run_campaign(base, [4], workers=1, out=out)
     assert done_seeds(out) == {4}
     with out.open("a") as f:
-        f.write('{"seed": 9, "trunc')  # a line cut off by a killed run is ignored, not fatal
-    rows = run_campaign(base, [4, 5], workers=1, out=out)
+        f.write('{"seed": 9, "trunc')  # a line cut off by a killed run is skipped and reported, not fatal
+    with pytest.warns(InputWarning, match="skipped 1 unreadable line"):
+        rows = run_campaign(base, [4, 5], workers=1, out=out)
     assert [r["seed"] for r in rows] == [4, 5]
     assert rows[0] == first[0]  # seed 4 was read back, not flown again
-    assert done_seeds(out) == {4, 5}
+    with pytest.warns(InputWarning, match="skipped 1 unreadable line"):
+        assert done_seeds(out) == {4, 5}
     summary = summarise(rows)
     assert summary["trials"] == 2 and summary["outcomes"] == {"timeout": 2}
     assert summary["success_rate"] == 0.0 and summary["success_rate_ci95"] == success_interval(0, 2)
@@ -156,7 +158,7 @@ def test_land_cli_prints_one_json_object(capsys, tmp_path):
     [
         (["land", "--method", "magic"], "--method"),
         (["land", "--max-time", "-1"], "--max-time"),
-        (["land", "--battery-soc", "1.5"], "battery_soc"),
+        (["land", "--battery-soc", "1.5"], "--battery-soc 1.5 must be within (0, 1]"),
         (["campaign", "--seeds", "x"], "seed"),
     ],
 )

@@ -1,13 +1,15 @@
 """The ``specfuse`` command line (Typer). Degrees and Hz live here; SI inside.
 
-Every error a user can cause ends as one line on stderr and exit code 2.
+Every error a user can cause ends as one line on stderr and exit code 2, found before any work
+starts where it can be (options, paths, the scenario); every doubt is one ``warning:`` line.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 import sys
+import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -17,7 +19,8 @@ from typer.exceptions import TyperException
 from rich.console import Console
 from rich.table import Table
 
-from specfuse.core.errors import InputError
+from specfuse.cli_checks import check_input_file, check_output_dir, check_output_file, plot_suffixes, seed_list, within
+from specfuse.core.errors import InputError, InputWarning
 from specfuse.scenario import load_scenario, preset_names
 
 app = typer.Typer(
@@ -43,18 +46,29 @@ scenario_app.callback(invoke_without_command=True)(_help_without_command)
 stack_app.callback(invoke_without_command=True)(_help_without_command)
 
 ScenarioOpt = Annotated[str, typer.Option("--scenario", "-s", help="Preset name or path to a scenario YAML file.")]
+NameOpt = Annotated[Optional[str], typer.Option(
+    "--name", help="The scenario's name in tables, titles and results (default: the preset's, or the file's stem).")]
 SeedOpt = Annotated[int, typer.Option(min=0, help="Random seed (same seed, same result).")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")]
-PlotOpt = Annotated[Optional[Path], typer.Option("--plot", help="Write a figure to this PNG file.")]
+PlotOpt = Annotated[Optional[Path], typer.Option("--plot", help="Write a figure to this file (.png, .pdf, .svg, ...).")]
+DurationOpt = Annotated[float, typer.Option(help="Simulated time, s.")]
+EXPORT_SUFFIXES = (".parquet", ".csv")
+RESULTS_SUFFIXES = (".jsonl", ".ndjson")
 
 
-def _duration(value: float) -> float:
-    if not value > 0:
-        raise typer.BadParameter(f"must be positive, got {value}")
-    return value
+def _plot_path(plot: Path | None) -> None:
+    """Refuse a figure path that cannot be written, before the work that makes the figure."""
+    if plot is not None:
+        check_output_file("--plot", plot, plot_suffixes(), "figure")
 
 
-DurationOpt = Annotated[float, typer.Option(callback=_duration, help="Simulated time, s.")]
+def _world_duration(spec, duration: float) -> float:
+    """``--duration`` if it is positive, finite and fits the memory budget (checked before allocating)."""
+    from specfuse.world.build import check_memory
+
+    within("--duration", duration, "s", 0.0, lo_open=True)
+    check_memory(spec, duration, what="--duration")
+    return duration
 
 
 def _emit(result: dict, as_json: bool, title: str) -> None:
@@ -85,13 +99,22 @@ def sea(
     as_json: JsonOpt = False,
     plot: PlotOpt = None,
     export: Annotated[Optional[Path], typer.Option(help="Write the run as a .parquet or .csv table.")] = None,
+    name: NameOpt = None,
 ) -> None:
     """Simulate the sea and the deck's motion; report Hs, Tp and the deck's standard deviations."""
     from specfuse.io.tables import write_table
-    from specfuse.world.build import build_world
+    from specfuse.world.build import build_world, check_record_length
     from specfuse.world.records import record_sea
 
-    spec = load_scenario(scenario)
+    _plot_path(plot)
+    if export is not None:
+        check_output_file("--export", export, EXPORT_SUFFIXES, "table")
+    spec = load_scenario(scenario, name)
+    _world_duration(spec, duration)
+    if duration < 2.0 * spec.waves.tp_s:
+        raise InputError(f"--duration {duration:g} s is shorter than two peak periods of {spec.name} "
+                         f"({2.0 * spec.waves.tp_s:g} s): Hs and Tp cannot be measured from it")  # fmt: skip
+    check_record_length(spec, duration)
     record = record_sea(build_world(spec, seed, duration))
     if export is not None:
         write_table(export, record.columns(), _export_metadata(record))
@@ -132,12 +155,17 @@ def wind(
     seed: SeedOpt = 1,
     as_json: JsonOpt = False,
     plot: PlotOpt = None,
+    name: NameOpt = None,
 ) -> None:
     """Simulate the wind (mean, Dryden turbulence, gusts); report its mean and per-axis std."""
     from specfuse.world.build import build_world
     from specfuse.world.records import record_wind
 
-    spec = load_scenario(scenario)
+    _plot_path(plot)
+    spec = load_scenario(scenario, name)
+    _world_duration(spec, duration)
+    if duration < 1.0:
+        raise InputError(f"--duration {duration:g} s is under the 1 s a wind record needs for a mean and a spread")
     record = record_wind(build_world(spec, seed, duration))
     if plot is not None:
         from specfuse.plots import plot_wind
@@ -146,8 +174,19 @@ def wind(
     _emit(record.summary(), as_json, f"wind: {spec.name}, seed {seed}, {duration:g} s")
 
 
+_LOG_ONLY = {"time_col": "--time", "map_": "--map", "angle_unit": "--angle-unit"}
+_SCENARIO_ONLY = {"scenario": "--scenario", "name": "--name", "seeds": "--seeds", "duration": "--duration"}
+
+
+def _given(ctx: typer.Context, params: dict[str, str]) -> list[str]:
+    """The options of ``params`` the user gave on the command line (not their defaults)."""
+    sources = {key: ctx.get_parameter_source(key) for key in params}
+    return [opt for key, opt in params.items() if sources[key] is not None and sources[key].name != "DEFAULT"]
+
+
 @app.command()
 def predict(
+    ctx: typer.Context,
     scenario: ScenarioOpt = "paper-sim",
     method: Annotated[str, typer.Option(help="specfuse, fft-kf, ar, persistence, or all.")] = "specfuse",
     horizon: Annotated[float, typer.Option(help="Horizon of the pad error e_p, s (0 < h <= 3).")] = 1.0,
@@ -160,16 +199,22 @@ def predict(
     time_col: Annotated[str, typer.Option("--time", help="Time column of --log, s.")] = "t",
     map_: Annotated[Optional[str], typer.Option("--map", help="DoF=column pairs for --log, e.g. roll=roll_rad.")] = None,
     angle_unit: Annotated[str, typer.Option(help="Unit of angle columns in --log: rad or deg.")] = "rad",
+    name: NameOpt = None,
 ) -> None:
     """Forecast the deck's motion and score methods side by side (pad error, RMSE, calibration, timing)."""
-    from specfuse.evaluation.benchmark import parse_seeds, run_log, run_scenario
+    from specfuse.evaluation.benchmark import run_log, run_scenario
     from specfuse.predict.methods import METHODS
 
     methods = list(METHODS) if method == "all" else [method]
     if method != "all" and method not in METHODS:
         raise InputError(f"--method {method!r} is not one of {', '.join(METHODS)}, all")
-    if not 0 < horizon <= 3.0:
-        raise InputError(f"--horizon {horizon:g} must be in (0, 3] s")
+    within("--horizon", horizon, "s", 0.0, 3.0, lo_open=True)
+    within("--warmup", warmup, "s", 0.0)
+    if log is None and (stray := _given(ctx, _LOG_ONLY)):
+        raise InputError(f"{stray[0]} applies only with --log")
+    if log is not None and (stray := _given(ctx, _SCENARIO_ONLY)):
+        raise InputError(f"{stray[0]} does not apply with --log (the log is the run)")
+    _plot_path(plot)
     if log is not None:
         from specfuse.evaluation.logs import parse_map, read_log
 
@@ -181,14 +226,15 @@ def predict(
         result["log"] = info.to_dict()
         bound = None
     else:
-        try:
-            seed_list = parse_seeds(seeds)
-        except ValueError as exc:
-            raise InputError(str(exc)) from None
+        from specfuse.world.build import check_record_length
+
+        chosen = seed_list(seeds)
         if duration < warmup + 30.0:
             raise InputError(f"--duration {duration:g} leaves nothing to score after the {warmup:g} s warm-up")
-        spec = load_scenario(scenario)
-        result, scores, _ = run_scenario(spec, methods, horizon, duration, seed_list, warmup)
+        spec = load_scenario(scenario, name)
+        _world_duration(spec, duration)
+        check_record_length(spec, duration)
+        result, scores, _ = run_scenario(spec, methods, horizon, duration, chosen, warmup)
         bound = result.get("bound")
     if plot is not None:
         from specfuse.plots import plot_prediction
@@ -229,27 +275,39 @@ StackOpt = Annotated[Optional[Path], typer.Option("--stack", help="Stack tuning 
 
 def _trial_config(scenario: str, method: str | None, seed: int, max_time: float | None, gust: float,
                   battery_soc: float, tag_loss: float, deck_list: float, planner: bool | None = None,
-                  svr: bool | None = None, stack_file: Path | None = None):  # fmt: skip
-    """A TrialConfig from CLI options (degrees converted here); a bad value is one InputError line."""
+                  svr: bool | None = None, stack_file: Path | None = None, name: str | None = None,
+                  max_time_option: str = "--max-time"):  # fmt: skip
+    """A TrialConfig from CLI options (degrees converted here); a bad value is one InputError line in the option's units."""
     import math
 
-    from specfuse.core.config import parse
+    from specfuse.core.config import parse, read_yaml_mapping
     from specfuse.predict.methods import METHODS
+    from specfuse.scenario import WIND_WARN_MPS
     from specfuse.sim.faults import Faults
-    from specfuse.sim.trial import TrialConfig
+    from specfuse.sim.trial import WORLD_FLIGHT_S, TrialConfig
     from specfuse.stack.config import StackConfig, load_stack_config
 
     if method is not None and method not in METHODS:
         raise InputError(f"--method {method!r} is not one of {', '.join(METHODS)}")
-    if max_time is not None and not max_time > 0:
-        raise InputError(f"--max-time {max_time:g} must be positive")
+    if max_time is not None:
+        within(max_time_option, max_time, "s", 0.0, WORLD_FLIGHT_S - 5.0, lo_open=True)
+    within("--gust", gust, "m/s", 0.0)
+    within("--battery-soc", battery_soc, "", 0.0, 1.0, lo_open=True)
+    within("--tag-loss", tag_loss, "s", 0.0)
+    within("--deck-list", deck_list, "deg", -90.0, 90.0, lo_open=True, hi_open=True)
+    if stack_file is not None:
+        read_yaml_mapping(check_input_file("--stack", stack_file), what="stack file")  # type, size, encoding
+    spec = load_scenario(scenario, name)
+    if spec.wind.top_mps + gust > WIND_WARN_MPS and gust > 0:
+        warnings.warn(f"--gust {gust:g} m/s on {spec.wind.top_mps:g} m/s of wind is more than a small quadrotor "
+                      f"holds station in (about {WIND_WARN_MPS:g} m/s)", InputWarning, stacklevel=2)  # fmt: skip
     faults = parse(Faults, source="fault options", gust_peak_mps=gust, battery_soc=battery_soc, tag_loss_s=tag_loss,
                    deck_list_rad=math.radians(deck_list))  # fmt: skip
     base = StackConfig() if stack_file is None else load_stack_config(stack_file)
     chosen = {"method": method, "planner": planner, "velocity_matching": svr}
     stack = replace(base, **{k: v for k, v in chosen.items() if v is not None})
     patience = {} if max_time is None else {"max_flight_s": max_time}
-    return parse(TrialConfig, source="trial options", scenario=load_scenario(scenario), seed=seed, stack=stack,
+    return parse(TrialConfig, source="trial options", scenario=spec, seed=seed, stack=stack,
                  faults=faults, **patience)  # fmt: skip
 
 
@@ -281,11 +339,14 @@ def land(
     planner: PlannerOpt = None,
     svr: SvrOpt = None,
     stack: StackOpt = None,
+    name: NameOpt = None,
 ) -> None:
     """Fly one landing trial in closed loop and report the touchdown, fail-safe events and timing."""
     from specfuse.sim.trial import run_trial
 
-    config = _trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list, planner, svr, stack)
+    _plot_path(plot)
+    config = _trial_config(scenario, method, seed, max_time, gust, battery_soc, tag_loss, deck_list, planner, svr, stack,
+                           name)  # fmt: skip
     result = run_trial(config)
     if plot is not None:
         from specfuse.plots import plot_landing
@@ -317,17 +378,16 @@ def campaign(
     planner: PlannerOpt = None,
     svr: SvrOpt = None,
     stack: StackOpt = None,
+    name: NameOpt = None,
 ) -> None:
     """Many seeded landing trials: a table per trial and the campaign's summary."""
-    from specfuse.evaluation.benchmark import parse_seeds
     from specfuse.sim.campaign import run_campaign, summarise
 
-    try:
-        seed_list = parse_seeds(seeds)
-    except ValueError as exc:
-        raise InputError(str(exc)) from None
-    base = _trial_config(scenario, method, seed_list[0], max_time, 0.0, 1.0, 0.0, 0.0, planner, svr, stack)
-    rows = run_campaign(base, seed_list, workers or None, out)
+    chosen = seed_list(seeds)
+    if out is not None:
+        check_output_file("--out", out, RESULTS_SUFFIXES, "JSON-lines results")
+    base = _trial_config(scenario, method, chosen[0], max_time, 0.0, 1.0, 0.0, 0.0, planner, svr, stack, name)
+    rows = run_campaign(base, chosen, workers or None, out)
     summary = {"scenario": base.scenario.name, "method": base.stack.method, **summarise(rows)}
     if as_json:
         typer.echo(json.dumps({"summary": summary, "trials": rows}, indent=2))
@@ -359,13 +419,13 @@ def bench(
     seed: SeedOpt = 1,
     flight: Annotated[float, typer.Option(help="Flight time of the timed trial, s.")] = 30.0,
     as_json: JsonOpt = False,
+    name: NameOpt = None,
 ) -> None:
     """Time the onboard loop in a fresh process, paced to the wall clock: median and p99 ms per module, peak memory."""
     from specfuse.sim.timing import onboard_timing
 
-    if not flight > 0:
-        raise InputError(f"--flight {flight:g} must be positive")
-    config = replace(_trial_config(scenario, None, seed, flight, 0.0, 1.0, 0.0, 0.0), realtime=True)
+    config = replace(_trial_config(scenario, None, seed, flight, 0.0, 1.0, 0.0, 0.0, name=name,
+                                   max_time_option="--flight"), realtime=True)  # fmt: skip
     result = {"scenario": config.scenario.name, "seed": seed, **onboard_timing(config)}
     if as_json:
         typer.echo(json.dumps(result, indent=2))
@@ -386,12 +446,14 @@ def demo(
     seeds: Annotated[str, typer.Option(help="Seeds of the landing campaign.")] = "1-6",
 ) -> None:
     """The main job on the embedded defaults: a short landing campaign on paper-sim, with figures."""
+    check_output_dir("--out", out)
+    seed_list(seeds)
     out.mkdir(parents=True, exist_ok=True)
-    sea(scenario="paper-sim", duration=300.0, seed=1, as_json=False, plot=out / "sea.png", export=None)
+    sea(scenario="paper-sim", duration=300.0, seed=1, as_json=False, plot=out / "sea.png", export=None, name=None)
     campaign(scenario="paper-sim", method=None, seeds=seeds, workers=0, out=None, as_json=False, max_time=None,
-             planner=None, svr=None, stack=None)  # fmt: skip
+             planner=None, svr=None, stack=None, name=None)  # fmt: skip
     land(scenario="paper-sim", method=None, seed=5, as_json=False, plot=out / "landing.png", max_time=None,
-         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=None, svr=None, stack=None)  # fmt: skip
+         gust=0.0, battery_soc=1.0, tag_loss=0.0, deck_list=0.0, planner=None, svr=None, stack=None, name=None)  # fmt: skip
     typer.echo(f"figures written to {out / 'sea.png'} and {out / 'landing.png'}")
 
 
@@ -404,20 +466,37 @@ def scenario_list() -> None:
 
 @scenario_app.command("show")
 def scenario_show(name: Annotated[str, typer.Argument(help="Preset name or YAML path.")]) -> None:
-    """Print a preset as YAML (all fields, defaults included) to copy, edit and pass back."""
+    """Print a scenario as YAML (all fields, defaults included; no name, which a file takes from its own) to copy, edit and pass back."""
     typer.echo(load_scenario(name).to_yaml(), nl=False)
 
 
 @stack_app.command("show")
 def stack_show(path: Annotated[Optional[Path], typer.Argument(help="A stack YAML to validate and print in full.")] = None) -> None:
     """Print the stack's tuning as YAML (every field; the defaults, or a file's values over them) to edit and pass to --stack."""
+    from specfuse.core.config import read_yaml_mapping
     from specfuse.stack.config import StackConfig, load_stack_config
 
+    if path is not None:
+        read_yaml_mapping(check_input_file("stack file", path), what="stack file")  # type, size, encoding
     typer.echo((StackConfig() if path is None else load_stack_config(path)).to_yaml(), nl=False)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001 - warnings' hook
+    """An InputWarning as one ``warning:`` line on stderr; any other warning as Python shows it."""
+    if issubclass(category, InputWarning):
+        typer.echo(f"warning: {message}", err=True)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app and turn every user error into one line and exit code 2."""
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _run(argv)
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         app(args=argv, standalone_mode=False)
     except InputError as exc:
@@ -433,6 +512,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except OSError as exc:
         typer.echo(f"error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), err=True)
+        return 2
+    except MemoryError:  # the budget checks refuse what they foresee; this is the last line for the rest
+        typer.echo("error: out of memory: ask for less (a shorter --duration, fewer components or seeds)", err=True)
         return 2
     return 0
 

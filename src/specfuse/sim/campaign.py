@@ -3,13 +3,17 @@
 A campaign is a list of seeds for one scenario and stack. Results go to a JSON-lines file as
 each trial finishes, so an interrupted campaign loses at most the trials in flight and
 ``resume`` skips the seeds already recorded. Trials are independent and deterministic, so
-the order of completion does not change any number.
+the order of completion does not change any number. Reading the file back trusts no line: a
+torn, binary or malformed line and a second row of a seed are skipped, counted and reported in
+one warning; the file itself is only ever appended to.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -18,8 +22,12 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from specfuse.core.errors import InputError
+from specfuse.core.errors import InputError, InputWarning
 from specfuse.sim.trial import TrialConfig, run_trial
+
+_METRICS = ("landing_deviation_cm", "attitude_error_deg", "touchdown_rel_speed_mps", "touchdown_tangential_speed_mps",
+            "landing_time_s", "prediction_error_cm")  # fmt: skip
+"""A result row's metrics: each a finite number or null."""
 
 
 def _one(config: TrialConfig) -> dict:
@@ -31,17 +39,64 @@ def done_seeds(path: Path) -> set[int]:
     return {int(r["seed"]) for r in read_results(path)} if path.exists() else set()
 
 
+def _number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def is_result_row(row: object) -> bool:
+    """Whether ``row`` has the shape of a trial's result (what the summary and the table read), so a
+    line that parses as JSON but is not one is never counted."""
+    if not isinstance(row, dict):
+        return False
+    seed, cycle = row.get("seed"), row.get("cycle_ms")
+    return (
+        isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0
+        and isinstance(row.get("success"), bool)
+        and all(isinstance(row.get(k), str) for k in ("outcome", "scenario", "method"))
+        and all(k in row and (row[k] is None or _number(row[k])) for k in _METRICS)
+        and isinstance(cycle, dict) and _number(cycle.get("median")) and _number(cycle.get("p99"))
+        and isinstance(row.get("module_ms"), dict)
+        and all(isinstance(v, dict) and _number(v.get("median")) for v in row["module_ms"].values())
+        and (row.get("velocity_matching") is None or isinstance(row["velocity_matching"], dict))
+    )  # fmt: skip
+
+
 def read_results(path: Path) -> list[dict]:
-    """Every complete result line of a results file (a line cut short by a killed run is skipped)."""
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except ValueError:
+    """The first result row of each seed in a results file, in file order.
+
+    A line that is torn (a killed run), not UTF-8, not JSON or not a result, and every further row
+    of a seed already read, is skipped; how many of each is reported in one InputWarning.
+    """
+    rows, seen, bad, repeated = [], set(), 0, []
+    for raw in path.read_bytes().split(b"\n"):
+        if not raw.strip():
             continue
-        if isinstance(row, dict) and "seed" in row:
+        try:
+            row = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError):
+            row = None
+        if not is_result_row(row):
+            bad += 1
+        elif row["seed"] in seen:
+            repeated.append(row["seed"])
+        else:
+            seen.add(row["seed"])
             rows.append(row)
+    parts = [f"{_count(bad, 'unreadable line')} (torn, binary or not a trial's result)"] if bad else []
+    if repeated:
+        parts.append(f"{_count(len(repeated), 'repeated row')} of seed {_seed_text(repeated)} (kept the first)")
+    if parts:
+        warnings.warn(f"{path}: skipped {' and '.join(parts)}", InputWarning, stacklevel=2)
     return rows
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def _seed_text(seeds: list[int]) -> str:
+    unique = sorted(set(seeds))
+    return ", ".join(map(str, unique[:5])) + (f" and {len(unique) - 5} more" if len(unique) > 5 else "")
 
 
 def run_campaign(
@@ -59,6 +114,11 @@ def run_campaign(
     if not seeds:
         raise InputError("campaign: no seeds given")
     previous = read_results(out) if out is not None and out.exists() else []
+    ours = (base.scenario.name, base.stack.method)
+    strangers = {(r["scenario"], r["method"]) for r in previous} - {ours}
+    if strangers:
+        theirs = " / ".join(sorted(strangers)[0])
+        raise InputError(f"{out} holds trials of {theirs}, not of this campaign's {' / '.join(ours)}: give another --out")
     todo = [s for s in seeds if s not in {int(r["seed"]) for r in previous}]
     results = {int(r["seed"]): r for r in previous if int(r["seed"]) in seeds}
     workers = workers or min(len(todo), os.cpu_count() or 1) or 1

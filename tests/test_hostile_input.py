@@ -1,0 +1,305 @@
+"""Hostile input, one test per class of docs/hostile-input.md: each is one clear line (exit code 2 from
+the CLI) or a one-line warning, found before any work, never a traceback."""
+
+import json
+import os
+import warnings
+
+import pytest
+import yaml
+
+from specfuse import cli
+from specfuse.core.errors import InputError, InputWarning
+from specfuse.scenario import load_scenario, parse_scenario, preset_names
+from specfuse.sim.campaign import read_results, run_campaign
+from specfuse.world.build import build_world, check_record_length
+
+
+def _main(capsys, *args):
+    """Run the CLI in this process: (exit code, stdout, stderr lines)."""
+    code = cli.main([str(a) for a in args])
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err
+    return code, out.out, out.err.strip().splitlines()
+
+
+def _refused(capsys, *args) -> str:
+    code, _, err = _main(capsys, *args)
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: "), err
+    return err[0].removeprefix("error: ")
+
+
+def _copy(tmp_path, name="my", **sections):
+    """``scenario show paper-sim > my.yaml``, with ``sections`` edited."""
+    raw = yaml.safe_load(load_scenario("paper-sim").to_yaml())
+    for section, fields in sections.items():
+        raw[section].update(fields)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+# --- files -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("command", [("scenario", "show"), ("sea", "--duration", "20", "-s"), ("land", "-s")])
+def test_binary_scenario_file(capsys, tmp_path, command):
+    path = tmp_path / "bin.yaml"
+    path.write_bytes(b"name: x\n\x89PNG\x00\x01\xff")
+    assert _refused(capsys, *command, path) == f"scenario file {str(path)!r} is binary, not YAML text (a NUL byte at offset 12)"
+
+
+def test_non_utf8_scenario_file(capsys, tmp_path):
+    path = _copy(tmp_path)
+    path.write_bytes(path.read_bytes() + "description: caf\u00e9\n".encode("latin-1"))
+    at = path.read_bytes().index(b"\xe9")
+    assert _refused(capsys, "scenario", "show", path) == f"scenario file {str(path)!r} is not UTF-8 text (byte 0xe9 at offset {at})"
+
+
+def test_empty_scenario_file(capsys, tmp_path):
+    path = tmp_path / "empty.yaml"
+    path.write_text("\n# nothing\n")
+    assert _refused(capsys, "sea", "-s", path) == f"scenario file {str(path)!r} is empty: it must hold a mapping of fields"
+
+
+def test_directory_as_scenario_file(capsys, tmp_path):
+    path = tmp_path / "dir.yaml"
+    path.mkdir()
+    assert _refused(capsys, "scenario", "show", path) == f"scenario file {str(path)!r} is a directory, not a file"
+
+
+def test_device_as_scenario_file(capsys, tmp_path):
+    path = tmp_path / "zero.yaml"
+    path.symlink_to(os.devnull)
+    assert _refused(capsys, "scenario", "show", path) == f"scenario file {str(path)!r} is not a regular file"
+
+
+def test_oversized_scenario_file(capsys, tmp_path):
+    path = _copy(tmp_path)
+    path.write_text(path.read_text() + "# " + "x" * (1 << 20) + "\n")
+    assert _refused(capsys, "scenario", "show", path) == f"scenario file {str(path)!r} is larger than 1 MiB, the most a scenario file may hold"
+
+
+@pytest.mark.parametrize("text, kind", [("[1, 2]", "list"), ("just words", "str"), ("3.5", "float")])
+def test_scenario_file_that_is_not_a_mapping(capsys, tmp_path, text, kind):
+    path = tmp_path / "x.yaml"
+    path.write_text(text)
+    assert _refused(capsys, "scenario", "show", path) == f"scenario file {str(path)!r} must hold a mapping of fields, not a {kind}"
+
+
+def test_alias_bomb_is_refused_without_expanding(capsys, tmp_path):
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"] + [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 10)]
+    path = tmp_path / "bomb.yaml"
+    path.write_text("\n".join(lines) + "\nname: *a9\n")  # 9^10 nodes if expanded
+    assert _refused(capsys, "scenario", "show", path) == f"scenario file {str(path)!r} is not valid YAML: aliases (*name) are not allowed, at line 2"
+
+
+def test_nesting_too_deep(capsys, tmp_path):
+    path = tmp_path / "deep.yaml"
+    path.write_text("waves: " + "[" * 50_000)
+    assert _refused(capsys, "scenario", "show", path) == f"scenario file {str(path)!r} is nested too deeply to be a scenario file"
+
+
+def test_huge_and_nested_values_give_a_short_line(tmp_path):
+    raw = yaml.safe_load(load_scenario("paper-sim").to_yaml())
+    raw["description"] = [[["deep"] * 1000] * 1000]
+    with pytest.raises(InputError) as err:
+        parse_scenario(raw, source="x.yaml", name="x")
+    assert len(str(err.value)) < 200 and "\n" not in str(err.value)
+
+
+def test_binary_stack_file(capsys, tmp_path):
+    path = tmp_path / "stack.yaml"
+    path.write_bytes(bytes(range(256)))
+    assert _refused(capsys, "stack", "show", path).endswith("is binary, not YAML text (a NUL byte at offset 0)")
+
+
+# --- scenario physics --------------------------------------------------------------------------
+
+
+def test_presets_load_without_a_warning_and_keep_their_names():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in preset_names():
+            assert load_scenario(name).name == name
+            check_record_length(load_scenario(name), 300.0)  # predict's default record
+
+
+def test_the_hull_length_is_the_rao_tables():
+    from specfuse.scenario import USV55_LENGTH_M
+    from specfuse.world.rao import RaoTable
+
+    assert RaoTable.load().meta["length_m"] == USV55_LENGTH_M
+
+
+def test_breaking_steepness_is_refused(capsys, tmp_path):
+    path = _copy(tmp_path, waves={"tp_s": 0.001})
+    assert _refused(capsys, "sea", "-s", path) == (
+        f"{path}: waves: hs_m 1.8 m at tp_s 0.001 s is a sea steeper than waves can be (2 pi Hs / (g Tp^2) = "
+        "1.15e+06, over the breaking limit 1/15 of DNV-RP-C205): give tp_s >= 4.16 s for this hs_m")
+
+
+def test_steepness_limit_follows_dnv_between_8_and_15_s():
+    from specfuse.scenario import limiting_steepness, wave_steepness
+
+    assert limiting_steepness(5.0) == pytest.approx(1 / 15) and limiting_steepness(20.0) == pytest.approx(1 / 25)
+    assert limiting_steepness(11.5) == pytest.approx(0.5 / 15 + 0.5 / 25)
+    raw = yaml.safe_load(load_scenario("sea-state-6").to_yaml())
+    raw["waves"]["tp_s"] = 8.66  # Hs 5 m: steepness 1/23.4, under the 1/20 limit at 8.66 s
+    assert wave_steepness(5.0, 8.66) < limiting_steepness(8.66)
+    parse_scenario(raw, name="steep-but-whole")
+    raw["waves"]["tp_s"] = 6.5  # 1/13: breaking
+    with pytest.raises(InputError, match="breaking limit 1/15"):
+        parse_scenario(raw, name="breaking")
+
+
+def test_hs_against_the_hull(tmp_path):
+    with pytest.raises(InputError, match=r"hs_m 30 m is more than 2 times the 5.5 m hull's length \(limit 11 m\)"):
+        load_scenario(str(_copy(tmp_path, waves={"hs_m": 30.0, "tp_s": 30.0})))
+    with pytest.warns(InputWarning, match="hs_m 8 m is higher than the 5.5 m hull is long"):
+        assert load_scenario(str(_copy(tmp_path, waves={"hs_m": 8.0, "tp_s": 14.0}))).waves.hs_m == 8.0
+    # a longer hull takes a higher sea
+    longer = _copy(tmp_path, "long", waves={"hs_m": 8.0, "tp_s": 14.0}, vessel={"rao": "parametric", "parametric": {"length_m": 20.0}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert load_scenario(str(longer)).waves.hs_m == 8.0
+
+
+def test_wind_beyond_a_quadrotor_warns_and_beyond_any_wind_is_refused(tmp_path):
+    with pytest.warns(InputWarning, match="80 m/s .* more than a small quadrotor holds station in"):
+        assert load_scenario(str(_copy(tmp_path, wind={"mean_mps": 80.0}))).wind.mean_mps == 80.0
+    with pytest.raises(InputError, match="mean_mps 1e\\+06 m/s is over 120 m/s"):
+        load_scenario(str(_copy(tmp_path, wind={"mean_mps": 1e6})))
+
+
+def test_hull_speed_and_offsets(tmp_path):
+    with pytest.raises(InputError, match=r"speed_mps 50 m/s is a Froude number of 6.8 .* \(limit 7.34 m/s\)"):
+        load_scenario(str(_copy(tmp_path, vessel={"speed_mps": 50.0})))
+    with pytest.warns(InputWarning, match="past the 5.5 m hull's displacement speed"):
+        load_scenario(str(_copy(tmp_path, vessel={"speed_mps": 5.0})))
+    with pytest.raises(InputError, match=r"pad_offset_m \(100.0, 0.0, 0.0\) m lies 100 m from the CG, off the 5.5 m hull"):
+        load_scenario(str(_copy(tmp_path, vessel={"pad_offset_m": [100.0, 0.0, 0.0]})))
+
+
+@pytest.mark.parametrize("command", ["sea", "wind"])
+def test_duration_against_memory_is_refused_before_allocating(capsys, command):
+    assert _refused(capsys, command, "--duration", "1e12") == (
+        "--duration 1e+12 s of paper-sim needs about 7.45e+07 GiB, over the 4 GiB budget: at most 5.369e+04 s")
+    with pytest.raises(InputError, match="over the 4 GiB budget"):
+        build_world(load_scenario("paper-sim"), 1, 1e7)
+
+
+def test_record_resolving_the_spectrum_lines_warns():
+    with pytest.warns(InputWarning, match=r"a 600 s record resolves the sea's 800 separate sines \(after 389 s\); give waves.n_components >= 1236"):
+        check_record_length(load_scenario("sea-state-2"), 600.0)
+
+
+def test_slow_deck_sensor_aliases(tmp_path):
+    spec = load_scenario(str(_copy(tmp_path, deck_imu={"rate_hz": 1.0})))
+    with pytest.warns(InputWarning, match="rate_hz 1 Hz is under twice the deck's highest encounter frequency"):
+        build_world(spec, 1, 30.0)
+
+
+# --- the scenario's name -----------------------------------------------------------------------
+
+
+def test_a_copied_preset_is_named_after_its_file(capsys, tmp_path):
+    code, shown, _ = _main(capsys, "scenario", "show", "paper-sim")
+    assert code == 0 and "paper-sim" not in yaml.safe_load(shown).get("name", "")
+    path = tmp_path / "my.yaml"
+    path.write_text(shown)
+    code, out, err = _main(capsys, "sea", "-s", path, "--duration", "20", "--json")
+    assert code == 0 and err == [] and json.loads(out)["scenario"] == "my"
+    assert cli._trial_config(str(path), None, 1, None, 0.0, 1.0, 0.0, 0.0).scenario.name == "my"
+
+
+def test_a_name_field_that_differs_is_ignored_with_a_warning(tmp_path):
+    path = _copy(tmp_path)
+    path.write_text("name: paper-sim\n" + path.read_text())
+    with pytest.warns(InputWarning, match="name 'paper-sim' in the file is ignored: the scenario is named 'my' after its file"):
+        assert load_scenario(str(path)).name == "my"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert load_scenario(str(path), name="trial-7").name == "trial-7"
+
+
+def test_bad_name_option(capsys):
+    assert _refused(capsys, "sea", "--name", "", "--duration", "20") == "--name '' must be 1-100 characters on one line"
+
+
+# --- options -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("predict", "--warmup", "-10"), "--warmup -10 s must be >= 0 s"),
+        (("predict", "--map", "roll=roll_rad"), "--map applies only with --log"),
+        (("predict", "--log", "x.csv", "--seeds", "3"), "--seeds does not apply with --log (the log is the run)"),
+        (("predict", "--horizon", "0"), "--horizon 0 s must be within (0, 3] s"),
+        (("predict", "--horizon", "nan"), "--horizon nan s must be a finite number"),
+        (("land", "--deck-list", "90"), "--deck-list 90 deg must be within (-90, 90) deg"),
+        (("land", "--gust", "-1"), "--gust -1 m/s must be >= 0 m/s"),
+        (("land", "--gust", "inf"), "--gust inf m/s must be a finite number"),
+        (("land", "--battery-soc", "0"), "--battery-soc 0 must be within (0, 1]"),
+        (("land", "--tag-loss", "-2"), "--tag-loss -2 s must be >= 0 s"),
+        (("land", "--max-time", "1e9"), "--max-time 1e+09 s must be within (0, 600] s"),
+        (("bench", "--flight", "0"), "--flight 0 s must be within (0, 600] s"),
+        (("sea", "--duration", "-5"), "--duration -5 s must be > 0 s"),
+        (("sea", "--duration", "1"), "--duration 1 s is shorter than two peak periods of paper-sim (13 s): Hs and Tp cannot be measured from it"),
+        (("campaign", "--seeds", ""), "--seeds '' names no seed: use forms like 1-10 or 1,4,7-9"),
+        (("campaign", "--seeds", "10-1"), "--seeds '10-1': the range 10-1 runs backwards (write 1-10)"),
+        (("campaign", "--seeds", "1-1000000000,5"), "--seeds '1-1000000000,5' names 1000000000 seeds, more than the 10000 one command runs"),
+        (("predict", "--seeds", "1-x"), "--seeds '1-x' is not a seed list: use forms like 1-10 or 1,4,7-9"),
+    ],
+)
+def test_option_ranges_and_combinations(capsys, args, message):
+    assert _refused(capsys, *args) == message
+
+
+def test_plot_suffix_and_directory_checked_before_the_work(capsys, tmp_path):
+    assert _refused(capsys, "sea", "--plot", "run.xyz").startswith("--plot 'run.xyz': a figure file name ends in ")
+    assert _refused(capsys, "land", "--plot", "/nonexistent/dir/x.png") == "--plot '/nonexistent/dir/x.png': no directory '/nonexistent/dir'"
+    assert _refused(capsys, "wind", "--plot", tmp_path) == f"--plot {str(tmp_path)!r}: a figure file name ends in " + ", ".join(cli.plot_suffixes())
+    assert _refused(capsys, "sea", "--export", tmp_path / "x.txt") == f"--export {str(tmp_path / 'x.txt')!r}: a table file name ends in .parquet, .csv"
+    assert _refused(capsys, "campaign", "--out", tmp_path / "runs.txt").endswith("a JSON-lines results file name ends in .jsonl, .ndjson")
+    (tmp_path / "d.jsonl").mkdir()
+    assert _refused(capsys, "campaign", "--out", tmp_path / "d.jsonl").endswith("d.jsonl' is a directory, not a file")
+    (tmp_path / "f").write_text("")
+    assert _refused(capsys, "demo", "--out", tmp_path / "f") == f"--out {str(tmp_path / 'f')!r} exists and is not a directory"
+
+
+# --- the campaign results file -----------------------------------------------------------------
+
+
+def _row(seed, scenario="paper-sim", method="specfuse"):
+    return {"scenario": scenario, "method": method, "seed": seed, "success": True, "outcome": "landed", "failed_on": [],
+            "landing_deviation_cm": 1.0, "attitude_error_deg": 2.0, "touchdown_rel_speed_mps": 0.5,
+            "touchdown_tangential_speed_mps": 0.1, "landing_time_s": 12.0, "prediction_error_cm": 9.0,
+            "cycle_ms": {"median": 16.0, "p99": 50.0}, "module_ms": {"predict": {"median": 1.0, "p99": 3.0}},
+            "velocity_matching": None}  # fmt: skip
+
+
+def test_campaign_file_with_torn_binary_garbage_and_repeated_lines(tmp_path):
+    out = tmp_path / "runs.jsonl"
+    lines = [json.dumps(_row(1)), json.dumps(_row(2)), json.dumps({**_row(1), "landing_deviation_cm": 99.0}),
+             '{"seed": 7}', json.dumps({**_row(3), "success": "yes"}), '{"seed": 4, "outc']  # fmt: skip
+    out.write_bytes("\n".join(lines).encode() + b"\n\x00\xff\xfe garbage \x89\n")
+    with pytest.warns(InputWarning) as caught:
+        rows = read_results(out)
+    assert [r["seed"] for r in rows] == [1, 2] and rows[0]["landing_deviation_cm"] == 1.0
+    assert [str(w.message) for w in caught] == [
+        f"{out}: skipped 4 unreadable lines (torn, binary or not a trial's result) and 1 repeated row of seed 1 (kept the first)"]
+    before = out.read_bytes()
+    base = cli._trial_config("paper-sim", None, 1, None, 0.0, 1.0, 0.0, 0.0)
+    with pytest.warns(InputWarning):
+        resumed = run_campaign(base, [1, 2], workers=1, out=out)  # both seeds done: nothing is flown
+    assert [r["seed"] for r in resumed] == [1, 2] and out.read_bytes() == before  # nothing lost or rewritten
+
+
+def test_campaign_file_of_another_campaign_is_refused(tmp_path):
+    out = tmp_path / "runs.jsonl"
+    out.write_text(json.dumps(_row(1, scenario="lake-1", method="ar")) + "\n")
+    base = cli._trial_config("paper-sim", None, 1, None, 0.0, 1.0, 0.0, 0.0)
+    with pytest.raises(InputError, match="holds trials of lake-1 / ar, not of this campaign's paper-sim / specfuse"):
+        run_campaign(base, [1], workers=1, out=out)

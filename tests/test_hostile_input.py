@@ -200,6 +200,14 @@ def test_slow_deck_sensor_aliases(tmp_path):
         build_world(spec, 1, 30.0)
 
 
+def test_deck_rate_the_bound_cannot_take(capsys, tmp_path):
+    path = _copy(tmp_path, "r15", deck_imu={"rate_hz": 15.0})
+    why = "deck_imu.rate_hz 15 Hz is not a whole number of samples per 0.1 s, which the predictability bound needs (a multiple of 10 Hz)"
+    assert _refused(capsys, "predict", "-s", path) == f"r15: {why}, and predict scores every method beside it"
+    code, out, err = _main(capsys, "sea", "-s", path, "--duration", "20", "--json")
+    assert code == 0 and json.loads(out)["predictability"] is None and err == [f"warning: r15: no predictability bound: {why}"]
+
+
 # --- the scenario's name -----------------------------------------------------------------------
 
 

@@ -127,10 +127,27 @@ def sea(
     _emit(summary, as_json, f"sea: {spec.name}, seed {seed}, {duration:g} s")
 
 
-def _predictability(spec) -> dict:
-    """The optimal linear predictor's pad error at 1 s and 2 s (the floor under every method)."""
+BOUND_BLOCK_S = 0.1
+"""The predictability bound takes the deck stream in blocks of this many seconds (a whole number of samples)."""
+
+
+def _bound_blocks_fit(spec) -> str | None:
+    """Why the predictability bound cannot be computed for this deck sensor's rate, or None if it can."""
+    samples = BOUND_BLOCK_S * spec.deck_imu.rate_hz
+    if samples >= 1 and abs(samples - round(samples)) <= 1e-6:
+        return None
+    return (f"deck_imu.rate_hz {spec.deck_imu.rate_hz:g} Hz is not a whole number of samples per "
+            f"{BOUND_BLOCK_S:g} s, which the predictability bound needs (a multiple of {1 / BOUND_BLOCK_S:g} Hz)")  # fmt: skip
+
+
+def _predictability(spec) -> dict | None:
+    """The optimal linear predictor's pad error at 1 s and 2 s (the floor under every method); None, with a
+    warning, for a deck rate the bound cannot take."""
     from specfuse.evaluation.bound import predictability_bound
 
+    if (why := _bound_blocks_fit(spec)) is not None:
+        warnings.warn(f"{spec.name}: no predictability bound: {why}", InputWarning, stacklevel=2)
+        return None
     bound = predictability_bound(spec, horizons_s=(1.0, 2.0))
     return {f"pad_bound_{h:g}s_cm": float(100.0 * e) for h, e in zip(bound.horizons_s, bound.pad_rmse_norm)}
 
@@ -232,6 +249,8 @@ def predict(
         if duration < warmup + 30.0:
             raise InputError(f"--duration {duration:g} leaves nothing to score after the {warmup:g} s warm-up")
         spec = load_scenario(scenario, name)
+        if (why := _bound_blocks_fit(spec)) is not None:
+            raise InputError(f"{spec.name}: {why}, and predict scores every method beside it")
         _world_duration(spec, duration)
         check_record_length(spec, duration)
         result, scores, _ = run_scenario(spec, methods, horizon, duration, chosen, warmup)

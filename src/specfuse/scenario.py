@@ -32,7 +32,10 @@ PRESET_DIR = Path(__file__).parent / "scenarios"
 
 DampingRatio = Annotated[float, Field(gt=0, lt=1)]
 Vector3 = tuple[float, float, float]
+
+
 def _printable(text: str) -> str:
+    """A name on one line: no control or separator characters."""
     if not text.isprintable():
         raise ValueError(f"name {short_repr(text)} must be printable characters on one line")
     return text
@@ -99,7 +102,6 @@ class WaveSpec(_Model):
     def peak_enhancement(self) -> float:
         """The gamma actually used (1 for Pierson-Moskowitz)."""
         return 1.0 if self.spectrum == "pierson-moskowitz" else self.gamma
-
 
 
 class ParametricRaoSpec(_Model):

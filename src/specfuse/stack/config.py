@@ -15,8 +15,7 @@ from specfuse.control.guidance import GuidanceConfig
 from specfuse.control.mpc import MpcConfig
 from specfuse.control.supervisor import SupervisorConfig
 from specfuse.control.velocity_matching import MatcherConfig
-from specfuse.core.config import NonNegative, NonNegativeInt, Positive, PositiveInt, config, parse, to_dict
-from specfuse.core.errors import InputError
+from specfuse.core.config import NonNegative, NonNegativeInt, Positive, PositiveInt, config, parse, read_yaml_mapping, to_dict
 from specfuse.estimate.estimator import EstimatorConfig
 from specfuse.estimate.pad_tracker import TrackerConfig
 from specfuse.predict.methods import METHODS
@@ -65,13 +64,5 @@ class StackConfig:
 
 def load_stack_config(path: str | Path) -> StackConfig:
     """A :class:`StackConfig` from a YAML file of (some of) its fields; one-line InputError if it is not valid."""
-    path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise InputError(f"cannot read stack file {str(path)!r}: {exc.strerror}") from None
-    except (yaml.YAMLError, UnicodeDecodeError):
-        raise InputError(f"stack file {str(path)!r} is not valid YAML") from None
-    if not isinstance(raw, dict):
-        raise InputError(f"stack file {str(path)!r} must hold a mapping of fields")
+    raw = read_yaml_mapping(path, what="stack file")
     return parse(StackConfig, raw, source=str(path))

@@ -72,6 +72,15 @@ def test_the_scalar_and_array_paths_give_the_same_bits(seed):
         s = [math.sin(a) for a in angles[k]]
         assert np.array_equal(np.array(euler_elements(c[0], s[0], c[1], s[1], c[2], s[2])).reshape(3, 3), rot[k])
     assert all(math.isnan(x) for x in rotate_by_euler([math.nan, 0.0, 0.0], v))
+    # one matrix goes through plain floats: the same bits as the batch, whichever of Shepperd's four cases
+    # (the half turns and a turn about each axis by more than 90 deg pick cases 1-3)
+    cases = np.vstack([_random_quats(200, seed), np.eye(4), [[0.3, 0.95, 0.0, 0.0], [0.3, 0.0, 0.95, 0.0], [0.3, 0.0, 0.0, 0.95]]])
+    batch = quat_to_matrix(cases / np.linalg.norm(cases, axis=1, keepdims=True))
+    together = matrix_to_quat(batch)
+    assert all(np.array_equal(matrix_to_quat(batch[k]), together[k]) for k in range(len(batch)))
+    nan_matrix = np.eye(3)
+    nan_matrix[0, 1] = math.nan
+    assert np.array_equal(matrix_to_quat(nan_matrix), matrix_to_quat(nan_matrix[None])[0], equal_nan=True)
 
 
 def test_matrix_to_euler_inverts_euler_to_matrix():

@@ -10,12 +10,13 @@ formula, so the same numbers either way.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 __all__ = [
     "euler_elements", "euler_to_matrix", "matrix_to_euler", "matrix_to_quat", "quat_between", "quat_elements", "quat_from_yaw", "quat_multiply", "quat_rate_elements",
-    "quat_to_matrix", "rotate_by_euler",
+    "quat_to_matrix", "rotate_by_euler", "euler_rotation",
 ]  # fmt: skip
 
 Elements = tuple  # nine matrix elements, row-major: r00, r01, r02, r10, ..., r22
@@ -73,6 +74,8 @@ def matrix_to_quat(rotation: np.ndarray) -> np.ndarray:
     rotation, including half turns, is converted to full precision.
     """
     rot = np.asarray(rotation, float)
+    if rot.shape == (3, 3) and np.isfinite(rot).all():  # one matrix (a control cycle's): plain floats
+        return np.array(_matrix_to_quat_one(rot.tolist()))
     r = rot.reshape(-1, 3, 3)
     r00, r11, r22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
     tr = r00 + r11 + r22
@@ -95,6 +98,28 @@ def matrix_to_quat(rotation: np.ndarray) -> np.ndarray:
         q[case == i] = opt[case == i]
     q *= np.where(q[:, :1] < 0.0, -1.0, 1.0)
     return q.reshape(rot.shape[:-2] + (4,))
+
+
+def _matrix_to_quat_one(r: list[list[float]]) -> list[float]:
+    """:func:`matrix_to_quat` of one finite matrix, the same operations on plain floats."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+    tr = r00 + r11 + r22
+    diagonal = [tr, r00, r11, r22]
+    case = diagonal.index(max(diagonal))  # the first of equal largest, as argmax
+    if case == 0:
+        s0 = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
+        q = [0.25 * s0, (r21 - r12) / s0, (r02 - r20) / s0, (r10 - r01) / s0]
+    elif case == 1:
+        s1 = 2.0 * math.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
+        q = [(r21 - r12) / s1, 0.25 * s1, (r01 + r10) / s1, (r02 + r20) / s1]
+    elif case == 2:
+        s2 = 2.0 * math.sqrt(max(1.0 + r11 - r00 - r22, 0.0))
+        q = [(r02 - r20) / s2, (r01 + r10) / s2, 0.25 * s2, (r12 + r21) / s2]
+    else:
+        s3 = 2.0 * math.sqrt(max(1.0 + r22 - r00 - r11, 0.0))
+        q = [(r10 - r01) / s3, (r02 + r20) / s3, (r12 + r21) / s3, 0.25 * s3]
+    sign = -1.0 if q[0] < 0.0 else 1.0
+    return [sign * v for v in q]
 
 
 def euler_elements(cr, sr, cp, sp, cy, sy) -> Elements:
@@ -129,11 +154,21 @@ def matrix_to_euler(rotation: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def rotate_by_euler(attitude: list[float], vector: list[float]) -> list[float]:
-    """``R(roll, pitch, yaw) @ v`` for one attitude, as plain floats (NaN where the attitude is not finite)."""
+def euler_rotation(attitude: list[float]) -> Callable[[list[float]], list[float]]:
+    """``v -> R(roll, pitch, yaw) @ v`` for one attitude, as plain floats (NaN where the attitude is not
+    finite): the angles' trigonometry once for any number of vectors."""
     if not all(map(math.isfinite, attitude)):
-        return [math.nan, math.nan, math.nan]
+        return lambda vector: [math.nan, math.nan, math.nan]
     roll, pitch, yaw = attitude
     e = euler_elements(math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw))
-    x, y, z = vector
-    return [e[0] * x + e[1] * y + e[2] * z, e[3] * x + e[4] * y + e[5] * z, e[6] * x + e[7] * y + e[8] * z]
+
+    def rotate(vector: list[float]) -> list[float]:
+        x, y, z = vector
+        return [e[0] * x + e[1] * y + e[2] * z, e[3] * x + e[4] * y + e[5] * z, e[6] * x + e[7] * y + e[8] * z]
+
+    return rotate
+
+
+def rotate_by_euler(attitude: list[float], vector: list[float]) -> list[float]:
+    """``R(roll, pitch, yaw) @ v`` for one attitude, as plain floats (NaN where the attitude is not finite)."""
+    return euler_rotation(attitude)(vector)

@@ -63,7 +63,8 @@ class EnvironmentEstimator:
         self._c2 = np.asarray(config.drag_quadratic_kgpm, float)
         self._heave: deque[tuple[float, float]] = deque()
         self._wind_sum, self._wind_n = 0.0, 0
-        self._recent: deque[tuple[float, np.ndarray]] = deque()
+        self._recent: deque[tuple[float, float, float]] = deque()  # (t, wind east, wind north) of the last _GUST_S
+        self._recent_sum = [0.0, 0.0]
         self._gust: float | None = None
 
     def observe_deck(self, sample: DeckSample) -> None:
@@ -78,24 +79,30 @@ class EnvironmentEstimator:
                     external_accel_mps2: np.ndarray) -> None:  # fmt: skip
         """One cycle's UAV estimate: the wind it implies joins the mean and the gust window."""
         rot = quat_to_matrix(quaternion)
-        drag_body = self._mass * (rot.T @ np.asarray(external_accel_mps2, float))
+        drag_body = (self._mass * (rot.T @ np.asarray(external_accel_mps2, float))).tolist()
         # |u| from the drag law, per axis u = -m a / (c1 + c2 |u|): |u(s)| - s falls monotonically in s,
-        # so bisection between 0 and the linear law's speed (c2 = 0) finds it.
-        lo, hi = 0.0, float(np.linalg.norm(drag_body / self._c1))
+        # so bisection between 0 and the linear law's speed (c2 = 0) finds it (plain floats: 40 steps a cycle).
+        c1, c2 = self._c1.tolist(), self._c2.tolist()
+        lo, hi = 0.0, math.hypot(*(d / a for d, a in zip(drag_body, c1)))
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if float(np.linalg.norm(drag_body / (self._c1 + self._c2 * mid))) > mid else (lo, mid)
-        air = -drag_body / (self._c1 + self._c2 * hi)
+            speed = math.hypot(*(d / (a + b * mid) for d, a, b in zip(drag_body, c1, c2)))
+            lo, hi = (mid, hi) if speed > mid else (lo, mid)
+        air = np.array([-d / (a + b * hi) for d, a, b in zip(drag_body, c1, c2)])
         wind = np.asarray(velocity_mps, float) - rot @ air
-        horizontal = wind[:2]
-        self._wind_sum += float(np.linalg.norm(horizontal))
+        wx, wy = float(wind[0]), float(wind[1])
+        self._wind_sum += math.hypot(wx, wy)
         self._wind_n += 1
-        self._recent.append((t_s, horizontal))
+        self._recent.append((t_s, wx, wy))
+        self._recent_sum[0] += wx
+        self._recent_sum[1] += wy
         while self._recent[0][0] < t_s - _GUST_S:
-            self._recent.popleft()
+            _, ox, oy = self._recent.popleft()
+            self._recent_sum[0] -= ox
+            self._recent_sum[1] -= oy
         if self._recent[-1][0] - self._recent[0][0] >= _GUST_S - 0.05:
-            mean = np.mean([w for _, w in self._recent], axis=0)
-            gust = float(np.linalg.norm(mean))
+            n = len(self._recent)
+            gust = math.hypot(self._recent_sum[0] / n, self._recent_sum[1] / n)
             self._gust = gust if self._gust is None else max(self._gust, gust)
 
     def estimate(self) -> EnvironmentEstimate:

@@ -34,6 +34,6 @@ class SignalForecast:
 def check_horizons(horizons_s: np.ndarray) -> np.ndarray:
     """Horizons as a flat float array (s); ``ValueError`` unless all are finite and >= 0."""
     h = np.asarray(horizons_s, dtype=float).reshape(-1)
-    if not np.all(np.isfinite(h) & (h >= 0.0)):
+    if h.size and not (h.min() >= 0.0 and h.max() < np.inf):  # NaN fails the first
         raise ValueError("horizons_s must be finite and >= 0")
     return h

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from specfuse.core.conventions import DOF_NAMES, GRAVITY_MPS2
-from specfuse.core.geometry import euler_elements, euler_to_matrix, rotate_by_euler
+from specfuse.core.geometry import euler_elements, euler_rotation, euler_to_matrix
 from specfuse.core.interfaces import SignalPredictor
 from specfuse.core.messages import DeckSample
 from specfuse.core.params import DeckGeometry
@@ -142,8 +142,8 @@ class _Trend:
         self.s = [[0.0] * 6 for _ in range(5)]  # w, wt, wtt, wy, wty
         self.t0: float | None = None
         self._decay: tuple[float, float] = (math.nan, math.nan)  # (dt, exp(-dt / tau)) last used
-        self._coef: tuple[np.ndarray, np.ndarray] | None = None  # cache of the solve, and as floats
-        self._coef_values: tuple[list[float], list[float]] = ([], [])
+        self._coef_values: tuple[list[float], list[float]] | None = None  # cache of the solve, as floats
+        self._coef: tuple[np.ndarray, np.ndarray] | None = None  # ... and as arrays, made when asked for
 
     def add(self, t: float, y: list[float], dt: float) -> None:
         if self.t0 is None:
@@ -162,11 +162,18 @@ class _Trend:
             wtt[i] = wtt[i] * decay + (xx if ok else 0.0)
             wy[i] = wy[i] * decay + yy
             wty[i] = wty[i] * decay + x * yy
-        self._coef = None
+        self._coef_values = self._coef = None
 
     def _coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """``(level, slope)`` (6,) each, solved once per sample (a cycle evaluates the trend often)."""
         if self._coef is None:
+            level, slope = self._coefficient_values()
+            self._coef = (np.array(level), np.array(slope))
+        return self._coef
+
+    def _coefficient_values(self) -> tuple[list[float], list[float]]:
+        """:meth:`_coefficients` as plain floats (what the per-tick path reads)."""
+        if self._coef_values is None:
             level, slope = [], []
             for w, wt, wtt, wy, wty, sloped in zip(*self.s, self.sloped):
                 det = w * wtt - wt * wt
@@ -175,8 +182,7 @@ class _Trend:
                 slope.append(b)
                 level.append((wy - b * wt) / max(w, 1e-300))
             self._coef_values = (level, slope)
-            self._coef = (np.array(level), np.array(slope))
-        return self._coef
+        return self._coef_values
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         """Trend at times ``t``: ``(len(t), 6)``; a single sample's level until a slope is known."""
@@ -186,9 +192,9 @@ class _Trend:
 
     def values_at(self, t: float) -> list[float]:
         """The trend at one time ``t``, six floats: ``self(np.array([t]))[0]`` without the arrays."""
-        self._coefficients()
+        level, slope = self._coefficient_values()
         x = t - (self.t0 or 0.0)
-        return [a + b * x for a, b in zip(*self._coef_values)]
+        return [a + b * x for a, b in zip(level, slope)]
 
     def shift(self, t_last: float, dt: float, ticks: np.ndarray, resid: np.ndarray) -> np.ndarray:
         """How far the trend will have moved at ``t_last + ticks * dt`` once those ticks are in, ``(K, 6)``.
@@ -202,19 +208,27 @@ class _Trend:
         q = float(ticks[0])
         decay = math.exp(-dt / self.tau_s)
         x = t_last + ticks * dt - (self.t0 or 0.0)
-        mean_r = 0.5 * (np.vstack([resid[:1], resid[:-1]]) + resid)
-        back = decay ** (-ticks)[:, None]  # weights are relative to the last grid point below
-        now = np.array(self.s)  # (5, 6): w, wt, wtt, wy, wty
-        w = decay**ticks[:, None] * (now[0] + np.cumsum(back * q, axis=0))
-        wt = decay**ticks[:, None] * (now[1] + np.cumsum(back * q * x[:, None], axis=0))
-        wtt = decay**ticks[:, None] * (now[2] + np.cumsum(back * q * (x * x)[:, None], axis=0))
-        r = decay**ticks[:, None] * np.cumsum(back * q * mean_r, axis=0)
-        xr = decay**ticks[:, None] * np.cumsum(back * q * x[:, None] * mean_r, axis=0)
+        xc = x[:, None]
+        mean_r = np.empty_like(resid)
+        mean_r[0] = resid[0] + resid[0]
+        np.add(resid[:-1], resid[1:], out=mean_r[1:])
+        mean_r *= 0.5
+        bq = decay ** (-ticks)[:, None] * q  # weights are relative to the last grid point below
+        bqx = bq * xc
+        # one running sum for all five: the weight, its moments in time, the residual's (column by column)
+        sums = np.cumsum(np.hstack([bq, bqx, bq * (x * x)[:, None], bq * mean_r, bqx * mean_r]), axis=0)
+        ahead = decay ** ticks[:, None]
+        now = self.s  # w, wt, wtt, wy, wty (6 each)
+        w = ahead * (np.array(now[0]) + sums[:, 0:1])
+        wt = ahead * (np.array(now[1]) + sums[:, 1:2])
+        wtt = ahead * (np.array(now[2]) + sums[:, 2:3])
+        r = ahead * sums[:, 3:9]
+        xr = ahead * sums[:, 9:15]
         det = w * wtt - wt * wt
         sloped = np.array(self.sloped) & (det > 1e-9 * np.maximum(w * wtt, 1e-300))
         db = np.where(sloped, (w * xr - wt * r) / np.where(sloped, det, 1.0), 0.0)
         da = (r - db * wt) / np.maximum(w, 1e-300)
-        return da + db * x[:, None]
+        return da + db * xc
 
 
 @dataclass(frozen=True)
@@ -262,6 +276,8 @@ class DeckPredictor:
         self.geometry = geometry
         self._imu_offset = [float(x) for x in geometry.imu_offset_m]
         self._pad_offset = np.asarray(geometry.pad_offset_m, float)
+        rx, ry, rz = self._pad_offset.tolist()
+        self._pad_skew = np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])  # [r_pad]x
         self.dt_s = 1.0 / rate_hz
         self.trend_tau_s = trend_tau_s
         self.gate = gate
@@ -299,14 +315,20 @@ class DeckPredictor:
         if any(not abs(v) <= lim for v, lim in zip(channels, PLAUSIBLE_LIMITS) if v == v):  # NaN is missing already
             self.stats.out_of_range += 1
             channels = [v if abs(v) <= lim else math.nan for v, lim in zip(channels, PLAUSIBLE_LIMITS)]
-        dof, rate, accel = self._observe(sample.t_s, channels)
-        self.update_dof(sample.t_s, dof, rate, accel)
+        self._update_values(sample.t_s, self._observe(sample.t_s, channels))
 
     def update_dof(self, t: float, dof: np.ndarray, rate: np.ndarray | None = None,
                    accel: np.ndarray | None = None) -> None:  # fmt: skip
         """One sample already in DoF form: CG position x, y, z (world, m), roll, pitch,
         heading (rad, absolute), NaN where absent; ``rate`` roll/pitch/heading rates (rad/s);
         ``accel`` the CG's acceleration, world ENU (m/s^2)."""
+        values = np.asarray(dof, float).tolist()
+        values += _NAN_XYZ if rate is None else np.asarray(rate, float)[-3:].tolist()
+        values += _NAN_XYZ if accel is None else np.asarray(accel, float).tolist()
+        self._update_values(t, values)
+
+    def _update_values(self, t: float, values: list[float]) -> None:
+        """One sample as twelve plain floats (DoF, Euler rates, world acceleration): the clock, then :meth:`_ingest`."""
         self.stats.samples += 1
         if not math.isfinite(t):
             self.stats.bad_time += 1
@@ -333,10 +355,6 @@ class DeckPredictor:
                 self._tick += 1
                 self.method.update(nan6, nan6)
         self._tick = tick
-        # Plain floats from here to the predictor: twelve numbers a tick, where numpy's per-call cost would dominate.
-        values = np.asarray(dof, float).tolist()
-        values += _NAN_XYZ if rate is None else np.asarray(rate, float)[-3:].tolist()
-        values += _NAN_XYZ if accel is None else np.asarray(accel, float).tolist()
         self._ingest(tick, values)
 
     def _ingest(self, tick: int, values: list[float]) -> None:
@@ -528,14 +546,12 @@ class DeckPredictor:
                 s[i] = acc
                 out.append(path)
             sums.append(np.array(out).T)
-        trend._coef = None
         w, wt, wtt, wy, wty = sums
         det = w * wtt - wt * wt
         well_posed = (det > 1e-9 * np.maximum(w * wtt, 1e-300)) & np.array(trend.sloped)
         slope = np.where(well_posed, (w * wty - wt * wy) / np.where(well_posed, det, 1.0), 0.0)
         level = (wy - slope * wt) / np.maximum(w, 1e-300)
-        trend._coef_values = (level[-1].tolist(), slope[-1].tolist())
-        trend._coef = (np.array(trend._coef_values[0]), np.array(trend._coef_values[1]))
+        trend._coef_values, trend._coef = (level[-1].tolist(), slope[-1].tolist()), None
         at = level + slope * np.array(xs)[:, None]
         c = np.fromiter(map(math.cos, at[:, 5].tolist()), float, count=n)
         s_ = np.fromiter(map(math.sin, at[:, 5].tolist()), float, count=n)
@@ -570,12 +586,14 @@ class DeckPredictor:
                     total += x
                 self._nis += gain * (min(total / len(seen), 100.0) - self._nis)
 
-    def _observe(self, t: float, v: list[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """IMU sample -> CG position, attitude, Euler rates from the gyro's body rates, and the
-        CG's world acceleration from the specific force (scalar maths: this runs every tick)."""
+    def _observe(self, t: float, v: list[float]) -> list[float]:
+        """IMU sample -> twelve floats: CG position, attitude, Euler rates from the gyro's body rates, and
+        the CG's world acceleration from the specific force (plain floats: numpy's per-call cost would
+        dominate on twelve numbers a tick)."""
         att, gyro, force, gnss = v[0:3], v[3:6], v[6:9], v[9:12]
         r = self._imu_offset
-        cg = [a - b for a, b in zip(gnss, rotate_by_euler(att, r))]
+        rotate = euler_rotation(att)
+        cg = [a - b for a, b in zip(gnss, rotate(r))]
         # alpha from the gyro's change over the last tick (its bias cancels); unknown after a gap
         alpha = _NAN_XYZ
         last = self._last_gyro
@@ -585,7 +603,7 @@ class DeckPredictor:
             self._last_gyro = (t, gyro)
         # An inf channel or a missing attitude leaves NaN (missing), as it should.
         lever = [a + b for a, b in zip(_cross(alpha, r), _cross(gyro, _cross(gyro, r)))]
-        accel = [a - b for a, b in zip(rotate_by_euler(att, [f - q for f, q in zip(force, lever)]), _GRAVITY_XYZ)]
+        accel = [a - b for a, b in zip(rotate([f - q for f, q in zip(force, lever)]), _GRAVITY_XYZ)]
         phi, theta = att[0], att[1]
         sf, cf = (math.sin(phi), math.cos(phi)) if math.isfinite(phi) else (math.nan, math.nan)
         tt, ct = (math.tan(theta), math.cos(theta)) if math.isfinite(theta) else (math.nan, math.nan)
@@ -594,7 +612,7 @@ class DeckPredictor:
             gyro[1] * cf - gyro[2] * sf,
             (gyro[1] * sf + gyro[2] * cf) / ct,
         ]
-        return np.array(cg + att), np.array(euler_rate), np.array(accel)
+        return cg + att + euler_rate + accel
 
     def _unwrap_heading(self, heading: float) -> float:
         """The heading (rad) made continuous with the last finite one (NaN stays NaN)."""
@@ -679,7 +697,7 @@ class DeckPredictor:
         times = np.atleast_1d(np.asarray(times_s, float))
         ahead = np.maximum(times - self.t_last, 0.0)
         step = max(1, int(round(_SHIFT_STEP_S / self.dt_s)))
-        n_grid = int(np.ceil(min(ahead.max(initial=0.0), _SHIFT_HORIZON_S) / (step * self.dt_s)))
+        n_grid = math.ceil(min(ahead.max(initial=0.0), _SHIFT_HORIZON_S) / (step * self.dt_s))
         grid = np.arange(1, n_grid + 1) * step
         both = self.method.forecast(np.concatenate([ahead, grid * self.dt_s]))
         f = SignalForecast(both.horizons_s[: times.size], both.mean[: times.size], both.std[: times.size])
@@ -690,21 +708,25 @@ class DeckPredictor:
         if n_grid and self.consistent_trend:
             resid = both.mean[times.size :].copy()
             resid[:, :3] = resid[:, :3] @ r_track.T  # world frame, as the trend is
-            shift = np.vstack([np.zeros((1, 6)), self._trend.shift(self.t_last, self.dt_s, grid, np.nan_to_num(resid))])
+            resid = np.nan_to_num(resid) if np.isnan(resid).any() else resid  # nan_to_num's cost, only when needed
+            shift = np.vstack([np.zeros((1, 6)), self._trend.shift(self.t_last, self.dt_s, grid, resid)])
             u = np.minimum(ahead / (step * self.dt_s), n_grid)  # linear between grid points, held past the last
             lo = np.minimum(u.astype(int), n_grid - 1)
-            trend = trend + shift[lo] + (u - lo)[:, None] * (shift[lo + 1] - shift[lo])
+            at_lo = shift.take(lo, axis=0)
+            trend = trend + at_lo + (u - lo)[:, None] * (shift.take(lo + 1, axis=0) - at_lo)
         xyz = f.mean[:, :3]
-        cg = trend[:, :3] + np.nan_to_num(xyz) @ r_track.T  # a log without surge or sway still has heave
-        cg[np.isnan(xyz[:, :2]).any(axis=1), :2] = np.nan
-        cg[np.isnan(xyz[:, 2]), 2] = np.nan
+        missing = np.isnan(xyz)
+        if missing.any():  # a log without surge or sway still has heave
+            cg = trend[:, :3] + np.nan_to_num(xyz) @ r_track.T
+            cg[missing[:, :2].any(axis=1), :2] = np.nan
+            cg[missing[:, 2], 2] = np.nan
+        else:
+            cg = trend[:, :3] + xyz @ r_track.T
         att = trend[:, 3:] + f.mean[:, 3:]
         rot = euler_to_matrix(att[:, 0], att[:, 1], att[:, 2])
         pad = cg + np.einsum("nij,j->ni", rot, self._pad_offset)
         # Linearised: d pad = R_track d xi - R_track [r_pad]x d theta, DoFs independent.
-        rx, ry, rz = self._pad_offset.tolist()
-        skew = np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
-        jac = np.hstack([r_track, -r_track @ skew])
+        jac = np.hstack([r_track, -r_track @ self._pad_skew])
         pad_std = np.sqrt((f.std**2) @ (jac**2).T)
         return DeckForecast(times, f.mean, f.std, cg, att, pad, pad_std, self.p_conf(), rot[:, :, 2])
 

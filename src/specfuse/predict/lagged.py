@@ -60,9 +60,9 @@ class TickHistory:
         self._run_sum = np.zeros(n_channels)
         self._run_count = np.zeros(n_channels)
 
-    def push(self, z: np.ndarray) -> None:
-        """Append one tick, ``(c,)``; NaN (or inf) is a missing sample."""
-        ok = np.isfinite(z)
+    def push(self, z: np.ndarray, finite: np.ndarray | None = None) -> None:
+        """Append one tick, ``(c,)``; NaN (or inf) is a missing sample (``finite``: ``isfinite(z)`` if known)."""
+        ok = np.isfinite(z) if finite is None else finite
         self._run_sum += np.where(ok, z, 0.0)
         self._run_count += ok
         self.tick += 1
@@ -87,8 +87,11 @@ class TickHistory:
         ``widths[i]`` ticks ending ``starts[i]`` ticks before ``at_tick`` (one gather for any layout)."""
         hi = (at_tick - starts) % self.length
         lo = (hi - widths) % self.length
-        s = self._sum[hi, channels] - self._sum[lo, channels]
-        n = self._count[hi, channels] - self._count[lo, channels]
+        width = self._sum.shape[1]  # flat indices: one take is cheaper than a two-axis gather
+        at_hi, at_lo = hi * width + channels, lo * width + channels
+        sums, counts = self._sum.reshape(-1), self._count.reshape(-1)
+        s = sums.take(at_hi) - sums.take(at_lo)
+        n = counts.take(at_hi) - counts.take(at_lo)
         return np.where(n > 0, s / np.maximum(n, 1.0), 0.0), n
 
     def window_mean(self, at_tick: int, width: int, channels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

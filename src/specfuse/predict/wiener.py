@@ -221,16 +221,18 @@ class WienerPredictor:
         nan6 = self._nan6
         z = np.concatenate((y, nan6 if rate is None else np.asarray(rate, float), nan6 if accel is None else np.asarray(accel, float)))
         finite = np.isfinite(z)
-        if (finite & ~self._seen).any():
+        if (finite > self._seen).any():  # a channel seen for the first time
             self._grow(finite & ~self._seen)
         self._obs_frac += self._frac_w * (finite - self._obs_frac)
         gap = self._seen & ~finite
         if gap.any():
             z = self._bridge(z, gap)
-        elif self._gap_ticks.any():
-            self._gap_ticks[:] = 0
+            self._hist.push(z)
+        else:
+            if self._gap_ticks.any():
+                self._gap_ticks[:] = 0
+            self._hist.push(z, finite)
         self._last_z = np.where(finite, z, self._last_z)
-        self._hist.push(z)
         self._raw[:-1] = self._raw[1:]
         self._raw[-1] = y
         self._tick += 1
@@ -449,9 +451,10 @@ class WienerPredictor:
 
     def _predict_knots(self, x: np.ndarray, o: np.ndarray) -> np.ndarray:
         """Every knot's forecast ``(J + 1, 6)`` from a full feature vector (missing entries as 0)."""
-        xa = np.where(o, x, 0.0)[self._active]
+        xa = np.where(o, x, 0.0).take(self._active)
         out = (xa @ self._coef).reshape(self._n_knots, _N_DOF)
-        out[:, ~self._seen[:_N_DOF]] = np.nan
+        if not self._seen[:_N_DOF].all():
+            out[:, ~self._seen[:_N_DOF]] = np.nan
         return out
 
     # -- output ---------------------------------------------------------------------------
@@ -466,18 +469,18 @@ class WienerPredictor:
         step = self._k * self.dt_s
         last = self._n_knots - 1
         u = h / step
-        lo = np.clip(np.floor(u).astype(int), 0, last)
-        f = np.clip(u - lo, 0.0, 1.0)[:, None]
+        lo = np.minimum(np.maximum(np.floor(u).astype(int), 0), last)  # np.clip's own overhead is most of its cost
+        f = np.minimum(np.maximum(u - lo, 0.0), 1.0)[:, None]
         # cubic (Catmull-Rom) between knots where four neighbours exist, linear at the ends
         km1, k1, k2 = np.maximum(lo - 1, 0), np.minimum(lo + 1, last), np.minimum(lo + 2, last)
-        p0, p1, p2, p3 = knots[km1], knots[lo], knots[k1], knots[k2]
+        p0, p1, p2, p3 = (knots.take(k, axis=0) for k in (km1, lo, k1, k2))  # take: a fraction of indexing's cost
         cubic = p1 + 0.5 * f * (p2 - p0 + f * (2 * p0 - 5 * p1 + 4 * p2 - p3 + f * (3 * (p1 - p2) + p3 - p0)))
         linear = (1.0 - f) * p1 + f * p2
         interior = ((lo >= 1) & (lo + 2 <= last))[:, None]
         mean = np.where(interior, cubic, linear)
-        v = (1.0 - f) * var[lo] + f * var[k1]
-        beyond = h > last * step
-        if beyond.any():
+        v = (1.0 - f) * var.take(lo, axis=0) + f * var.take(k1, axis=0)
+        if h.size and h.max() > last * step:
+            beyond = h > last * step
             taper = self.config.taper_s
             g = np.clip((h[beyond] - last * step) / taper, 0.0, 1.0) if taper > 0 else np.ones(beyond.sum())
             mean[beyond] = knots[last] * (1.0 - g)[:, None]

@@ -75,51 +75,36 @@ def matrix_to_quat(rotation: np.ndarray) -> np.ndarray:
     """
     rot = np.asarray(rotation, float)
     if rot.shape == (3, 3) and np.isfinite(rot).all():  # one matrix (a control cycle's): plain floats
-        return np.array(_matrix_to_quat_one(rot.tolist()))
+        r = rot.tolist()
+        diagonal = [r[0][0] + r[1][1] + r[2][2], r[0][0], r[1][1], r[2][2]]
+        q = _shepperd(diagonal.index(max(diagonal)), r, math.sqrt, max)  # the first of equal largest, as argmax
+        return np.array(q) * (-1.0 if q[0] < 0.0 else 1.0)
     r = rot.reshape(-1, 3, 3)
-    r00, r11, r22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
-    tr = r00 + r11 + r22
-    case = np.argmax(np.stack([tr, r00, r11, r22], axis=1), axis=1)
+    elements = [[r[:, i, j] for j in range(3)] for i in range(3)]
+    case = np.argmax(np.stack([r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2], r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1), axis=1)
     q = np.empty((r.shape[0], 4))
-    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
-    s01, s02, s12 = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
     with np.errstate(invalid="ignore", divide="ignore"):
-        s0 = 2.0 * np.sqrt(np.maximum(1.0 + tr, 0.0))
-        s1 = 2.0 * np.sqrt(np.maximum(1.0 + r00 - r11 - r22, 0.0))
-        s2 = 2.0 * np.sqrt(np.maximum(1.0 + r11 - r00 - r22, 0.0))
-        s3 = 2.0 * np.sqrt(np.maximum(1.0 + r22 - r00 - r11, 0.0))
-        options = [
-            np.stack([0.25 * s0, d21 / s0, d02 / s0, d10 / s0], 1),
-            np.stack([d21 / s1, 0.25 * s1, s01 / s1, s02 / s1], 1),
-            np.stack([d02 / s2, s01 / s2, 0.25 * s2, s12 / s2], 1),
-            np.stack([d10 / s3, s02 / s3, s12 / s3, 0.25 * s3], 1),
-        ]
-    for i, opt in enumerate(options):
-        q[case == i] = opt[case == i]
+        for i in range(4):
+            q[case == i] = np.stack(_shepperd(i, elements, np.sqrt, np.maximum), 1)[case == i]
     q *= np.where(q[:, :1] < 0.0, -1.0, 1.0)
     return q.reshape(rot.shape[:-2] + (4,))
 
 
-def _matrix_to_quat_one(r: list[list[float]]) -> list[float]:
-    """:func:`matrix_to_quat` of one finite matrix, the same operations on plain floats."""
+def _shepperd(case: int, r, sqrt, maximum) -> list:
+    """Shepperd's formula ``case`` (0: from the trace, 1-3: from that diagonal element) for ``(w, x, y, z)``,
+    from the elements ``r[i][j]`` as floats (with ``math.sqrt``, ``max``) or arrays (``np.sqrt``, ``np.maximum``)."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
-    tr = r00 + r11 + r22
-    diagonal = [tr, r00, r11, r22]
-    case = diagonal.index(max(diagonal))  # the first of equal largest, as argmax
     if case == 0:
-        s0 = 2.0 * math.sqrt(max(1.0 + tr, 0.0))
-        q = [0.25 * s0, (r21 - r12) / s0, (r02 - r20) / s0, (r10 - r01) / s0]
-    elif case == 1:
-        s1 = 2.0 * math.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
-        q = [(r21 - r12) / s1, 0.25 * s1, (r01 + r10) / s1, (r02 + r20) / s1]
-    elif case == 2:
-        s2 = 2.0 * math.sqrt(max(1.0 + r11 - r00 - r22, 0.0))
-        q = [(r02 - r20) / s2, (r01 + r10) / s2, 0.25 * s2, (r12 + r21) / s2]
-    else:
-        s3 = 2.0 * math.sqrt(max(1.0 + r22 - r00 - r11, 0.0))
-        q = [(r10 - r01) / s3, (r02 + r20) / s3, (r12 + r21) / s3, 0.25 * s3]
-    sign = -1.0 if q[0] < 0.0 else 1.0
-    return [sign * v for v in q]
+        s = 2.0 * sqrt(maximum(1.0 + (r00 + r11 + r22), 0.0))
+        return [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
+    if case == 1:
+        s = 2.0 * sqrt(maximum(1.0 + r00 - r11 - r22, 0.0))
+        return [(r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s]
+    if case == 2:
+        s = 2.0 * sqrt(maximum(1.0 + r11 - r00 - r22, 0.0))
+        return [(r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s]
+    s = 2.0 * sqrt(maximum(1.0 + r22 - r00 - r11, 0.0))
+    return [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
 
 
 def euler_elements(cr, sr, cp, sp, cy, sy) -> Elements:

@@ -202,6 +202,7 @@ class WienerPredictor:
         self._obs_frac = np.zeros(_N_CHANNELS)  # running share of ticks each channel had a sample
         self._frac_w = 1.0 / max(1.0, self._span)
         self._cr = np.zeros(j1, dtype=bool)  # whether the features stored in each slot span no bridged tick
+        self._work: tuple[np.ndarray, np.ndarray] | None = None  # scratch for _accumulate
 
     # -- input ----------------------------------------------------------------------------
     @property
@@ -316,7 +317,7 @@ class WienerPredictor:
         window = self._raw[-self._w :]  # the observed values only: a bridged tick is no target
         count = np.isfinite(window).sum(axis=0)
         valid = count >= (self._w + 1) // 2
-        y = np.where(valid, np.nansum(window, axis=0) / np.maximum(count, 1), 0.0)
+        y = np.where(valid, np.where(np.isnan(window), 0.0, window).sum(axis=0) / np.maximum(count, 1), 0.0)  # nansum
         self._step += 1
         if self._step == 0:
             self._choose_value_layouts()
@@ -325,7 +326,7 @@ class WienerPredictor:
         now = self._predict_knots(x, o) if self._coef is not None else np.full((j1, _N_DOF), np.nan)
         # the forecasts of this target made j steps back are in slots (step - j) mod (J + 1); knot 0's is now
         back = (self._step - np.arange(j1)) % j1
-        made = self._pr[back, np.arange(j1)]  # (J + 1, 6), NaN where none was made
+        made = self._pr.reshape(j1 * j1, _N_DOF).take(back * j1 + np.arange(j1), axis=0)  # (J + 1, 6), NaN where none was made
         made[0] = now[0]
         err = y - made
         ok = np.isfinite(err) & valid
@@ -397,11 +398,19 @@ class WienerPredictor:
         xo = np.where(o, self._xr[oldest][uf], 0.0)
         y = np.where(v, y, 0.0)
         xs = self._scale * xo
-        self._G += np.outer(xs, xo)
-        self._C += xs[None, :, None] * y[:, None, :]
+        # the products into scratch arrays kept between rows: a fresh temporary this large is a fresh mapping
+        scratch_g, scratch_c = self._scratch(xs.size)
+        self._G += np.outer(xs, xo, out=scratch_g)
+        self._C += np.multiply(xs[None, :, None], y[:, None, :], out=scratch_c)
         self._wf += self._scale * o
         self._n += self._scale
         self._syy += self._scale * y[0] * y[0]
+
+    def _scratch(self, p: int) -> tuple[np.ndarray, np.ndarray]:
+        """Work arrays ``(p, p)`` and ``(J + 1, p, 6)`` for one row's outer products."""
+        if self._work is None or self._work[0].shape[0] != p:
+            self._work = (np.empty((p, p)), np.empty((self._n_knots, p, _N_DOF)))
+        return self._work
 
     def _update_noise(self) -> None:
         """One tick's white-noise variance per value channel, from the residual about a local quadratic."""

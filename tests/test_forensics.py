@@ -46,11 +46,12 @@ def _log(phases: list[tuple[str, float]], **write) -> TrialLog:
         "battery_v": np.full(n, 24.0), "tag_seen": np.ones(n, bool), "saturated": np.zeros(n, bool),
         "deck_normal": np.tile([0.0, 0.0, 1.0], (n, 1)), "p_conf": np.full(n, 0.95),
         "pad_accel_mps2": np.column_stack([np.zeros(n), np.zeros(n), -w * w * 0.9 * np.sin(w * t)]),
+        "forecast_errors": np.zeros((n, 3)),
     }  # fmt: skip
     for name, change in write.items():
         change(t, arrays[name])
     zeros, nan = np.zeros((n, 3)), np.full((n, 3), np.nan)
-    return TrialLog(t, arrays["uav_m"], arrays["uav_m"], arrays["pad_m"], zeros, phase, arrays["p_conf"], zeros,
+    return TrialLog(t, arrays["uav_m"], arrays["uav_m"], arrays["pad_m"], zeros, phase, arrays["p_conf"], arrays["forecast_errors"],
                     arrays["wind_mps"], arrays["battery_v"], arrays["tag_seen"], arrays["saturated"],
                     arrays["pad_accel_mps2"], zeros, np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), zeros,
                     _rotations(arrays["deck_normal"]), nan, nan)  # fmt: skip
@@ -167,6 +168,24 @@ def test_a_gust_before_the_final_approach_is_not_wind_shear():
              "the vehicle's authority, ditching", "rule": "position"}  # fmt: skip
     d = diagnose(_log([("approach", 5.0), ("hold", 5.0)], wind_mps=_between(0.0, 10.0, [30.0, 0.0])), [ditch], None, "ditched")
     assert d.failure_class == "position_loss" and d.evidence["final_approach_from_t_s"] is None and d.evidence["also"] == []
+
+
+def test_a_stack_that_never_vouched_for_its_forecast_is_a_confidence_hold_not_a_gust_at_the_hold_height():
+    """A baseline's flight: 20 s waiting over the pad, the forecast's realised errors over the check's limits
+    the whole time, one gust while it waited. The stack never began a descent: the forecast stopped it."""
+    waiting = [("approach", 4.0), ("track", 16.0)]
+    unvouched = _between(4.0, 20.0, [0.30, 0.02, 0.01])  # 30 cm horizontal against the 4 cm limit
+    gust_at_hold = _between(10.0, 10.5, [16.0, 0.0])
+    d = diagnose(_log(waiting, forecast_errors=unvouched, wind_mps=gust_at_hold), [EVENT], None, "timeout")
+    assert d.failure_class == "confidence_hold" and "wind_shear" not in d.evidence["also"]
+    assert d.evidence["share_over_the_pad_unvouched"] == 1.0 and d.evidence["seconds_over_the_pad_unvouched"] == 16.0
+    assert d.evidence["median_forecast_errors"]["horizontal_m"] == 0.3 and d.evidence["forecast_limits"]["horizontal_m"] == 0.04
+    # vouched for most of the wait, the same flight is a plain timeout; the gust at the hold height never counts
+    brief = _between(4.0, 9.0, [0.30, 0.02, 0.01])
+    assert diagnose(_log(waiting, forecast_errors=brief, wind_mps=gust_at_hold), [EVENT], None, "timeout").failure_class == "timeout"
+    # before any evidence (inf) the forecast is not vouched for either
+    assert diagnose(_log(waiting, forecast_errors=_between(0.0, 20.0, math.inf)), [EVENT], None,
+                    "timeout").failure_class == "confidence_hold"  # fmt: skip
 
 
 def test_the_resonance_share_is_the_power_of_the_high_tone():

@@ -13,7 +13,9 @@ the deck is named, not the saturation or the wave-off.
 
 1. ``battery``: the supervisor acted on the battery (the landing hurried at ``battery_min_v``, or
    a ditch at ``battery_critical_v``). An empty pack ends any flight, whatever the sea did.
-2. ``wind_shear``: the true wind at the UAV over ``gust_mps`` (15 m/s) in the final approach.
+2. ``wind_shear``: the true wind at the UAV over ``gust_mps`` (15 m/s) in the final approach;
+   without a touchdown, only while the UAV was down in ``descend`` or ``touchdown`` (a gust at
+   the hold height, while the stack waited there, did not stop a landing under way).
    It pushes the vehicle itself, so it comes before what it causes (saturation, tag loss, a
    drift off the pad, a touchdown outside the envelope).
 3. ``deck_inclination``: the true deck inclination over ``inclination_max_rad`` (35 deg) in the
@@ -29,7 +31,10 @@ the deck is named, not the saturation or the wave-off.
 7. ``tag_loss``: the camera saw no tag for ``tag_lost_s`` (1 s) or more at a stretch, starting
    close to the deck.
 8. ``confidence_hold`` (no touchdown only): the stack declined to land on a forecast it did not
-   trust: ``p_conf`` under its threshold (a hover), or the forecast check holding the descent back.
+   trust: ``p_conf`` under its threshold (a hover), the forecast check holding a descent back (a
+   logged hold), or the forecast's realised errors over the supervisor's limits for at least
+   ``unvouched_fraction`` of the cycles over the pad (``track``, ``descend``), so that it never
+   let the descent begin.
 9. ``envelope`` (a touchdown only): the touchdown broke the success envelope; the class is written
    ``envelope: deviation+attitude`` with the criteria it broke.
 10. ``timeout`` (no touchdown only): the patience ran out with none of the above shown: the
@@ -54,7 +59,7 @@ import numpy as np
 from scipy import signal
 
 from specfuse.control.supervisor import SupervisorConfig
-from specfuse.core.config import Fraction, Positive, config
+from specfuse.core.config import Fraction, Positive, PositiveOrInf, config
 from specfuse.sim.touchdown import Touchdown
 
 if TYPE_CHECKING:
@@ -95,6 +100,10 @@ class ForensicLimits:
     saturation_s: Positive = _SUPERVISOR.saturation_s
     tag_lost_s: Positive = _SUPERVISOR.tag_lost_s
     p_conf_min: Fraction = _SUPERVISOR.p_conf_min
+    forecast_max: tuple[PositiveOrInf, PositiveOrInf, PositiveOrInf] = (
+        _SUPERVISOR.forecast_horizontal_max_m, _SUPERVISOR.forecast_vertical_max_m, _SUPERVISOR.forecast_tilt_max_rad)
+    """The forecast check's limits on its realised errors: pad horizontal and vertical (m), deck tilt (rad)."""
+    unvouched_fraction: Fraction = 0.5
 
 
 @dataclass(frozen=True)
@@ -163,6 +172,8 @@ def _wind_shear(f: _Flight, lim: ForensicLimits) -> dict | None:
     if not f.approached:
         return None
     speed = np.linalg.norm(f.log.wind_mps[f.start:], axis=1)
+    if f.touchdown is None:  # only where a landing was under way
+        speed = np.where(np.isin(np.asarray(f.log.phase[f.start:]), _CLOSE), speed, 0.0)
     over = np.flatnonzero(speed > lim.gust_mps)
     if not over.size:
         return None
@@ -250,12 +261,26 @@ def _confidence(f: _Flight, lim: ForensicLimits) -> dict | None:
         return None
     hovers = [e for e in f.events if e["rule"] == "confidence"]
     checks = [e for e in f.events if e["rule"] == "forecast"]
-    if not hovers and not checks:
+    over_pad = np.isin(np.asarray(f.log.phase), ("track", "descend"))
+    errors = np.asarray(f.log.forecast_errors, float).reshape(-1, 3)[over_pad]
+    unvouched = (errors > np.array(lim.forecast_max)).any(axis=1) if errors.size else np.zeros(0, bool)
+    never_vouched = unvouched.size > 0 and unvouched.mean() >= lim.unvouched_fraction
+    if not hovers and not checks and not never_vouched:
         return None
     p = f.log.p_conf
     low = int(np.argmin(p)) if len(p) else None
-    return {"confidence_hovers": len(hovers), "forecast_holds": len(checks),
-            "last": max(hovers + checks, key=lambda e: e["t_s"])["reason"],
+    finite = errors[np.isfinite(errors).all(axis=1)]
+    median = np.median(finite, axis=0) if finite.size else None
+    last = (max(hovers + checks, key=lambda e: e["t_s"])["reason"] if hovers or checks
+            else "the forecast's realised errors over the forecast check's limits")  # fmt: skip
+    return {"confidence_hovers": len(hovers), "forecast_holds": len(checks), "last": last,
+            "seconds_over_the_pad_unvouched": round(float(unvouched.sum()) * f.dt, 2),
+            "share_over_the_pad_unvouched": round(float(unvouched.mean()), 3) if unvouched.size else None,
+            "median_forecast_errors": None if median is None else
+            {"horizontal_m": round(float(median[0]), 4), "vertical_m": round(float(median[1]), 4),
+             "tilt_deg": round(math.degrees(float(median[2])), 2)},
+            "forecast_limits": {"horizontal_m": lim.forecast_max[0], "vertical_m": lim.forecast_max[1],
+                                "tilt_deg": round(math.degrees(lim.forecast_max[2]), 2)},
             "min_p_conf": None if low is None else round(float(p[low]), 3),
             "min_at_t_s": None if low is None else _t(f, low),
             "seconds_under_p_conf_min": round(float(np.sum(p < lim.p_conf_min)) * f.dt, 2),

@@ -4,7 +4,7 @@ Each system of ``specfuse.stack.systems.SYSTEMS`` flies the same paper-sim seeds
 stored in the campaign dataset ``bench/baselines{tag}/`` (resumable, each trial under its whole key:
 changed code flies again) and the comparison goes to ``bench/baselines{tag}.json`` and ``bench/BASELINES{tag}.md``:
 e_p of the deck forecast each flies with, deviation mean and std, success with its 95 % interval,
-landing time, cycle latency per module (mean and std over the trials' medians), the outcomes,
+landing time, cycle latency per module (mean and std over the trials' medians), the outcomes and failure classes,
 the position controller's solve time per cycle (median, p99) and how much faster than real time
 each closed loop ran.
 
@@ -64,7 +64,16 @@ def compare(system: str, rows: list[dict]) -> dict:
         "controller_solve_ms": {"median": round(float(np.median([m["median"] for m in mpc])), 3),
                                 "p99": round(float(np.median([m["p99"] for m in mpc])), 3)} if mpc else None,
         "faster_than_real_time": round(float(np.median(speed)), 2) if speed else None,
+        "failure_classes": _count(r["failure_class"] for r in rows if r["failure_class"]),
     }  # fmt: skip
+
+
+def _count(names) -> dict[str, int]:
+    """How many of each name, most first (ties by name)."""
+    counts: dict[str, int] = {}
+    for name in names:
+        counts[name] = counts.get(name, 0) + 1
+    return dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def _fmt(v, unit: str = "") -> str:
@@ -99,6 +108,8 @@ def table(columns: list[dict], seeds: str) -> str:
     row("closed loop, times faster than real time", lambda c: _fmt(c["faster_than_real_time"]))
     row("trials flown", lambda c: str(c["trials"]))
     row("outcomes", lambda c: ", ".join(f"{k} {v}" for k, v in sorted(c["outcomes"].items())))
+    row("failure classes (`docs/failure-classes.md`)",
+        lambda c: ", ".join(f"{k} {v}" for k, v in c.get("failure_classes", {}).items()) or "-")
     return "\n".join(lines) + "\n"
 
 

@@ -59,8 +59,8 @@ class EnvironmentEstimator:
     def __init__(self, config: EnvironmentConfig, mass_kg: float) -> None:
         self.config = config
         self._mass = float(mass_kg)
-        self._c1 = np.asarray(config.drag_linear_nspm, float)
-        self._c2 = np.asarray(config.drag_quadratic_kgpm, float)
+        self._c1 = [float(c) for c in config.drag_linear_nspm]  # plain floats: the bisection runs every cycle
+        self._c2 = [float(c) for c in config.drag_quadratic_kgpm]
         self._heave: deque[tuple[float, float]] = deque()
         self._wind_sum, self._wind_n = 0.0, 0
         self._recent: deque[tuple[float, float, float]] = deque()  # (t, wind east, wind north) of the last _GUST_S
@@ -82,7 +82,7 @@ class EnvironmentEstimator:
         drag_body = (self._mass * (rot.T @ np.asarray(external_accel_mps2, float))).tolist()
         # |u| from the drag law, per axis u = -m a / (c1 + c2 |u|): |u(s)| - s falls monotonically in s,
         # so bisection between 0 and the linear law's speed (c2 = 0) finds it (plain floats: 40 steps a cycle).
-        c1, c2 = self._c1.tolist(), self._c2.tolist()
+        c1, c2 = self._c1, self._c2
         lo, hi = 0.0, math.hypot(*(d / a for d, a in zip(drag_body, c1)))
         for _ in range(40):
             mid = 0.5 * (lo + hi)

@@ -209,7 +209,7 @@ class _Trend:
         decay = math.exp(-dt / self.tau_s)
         x = t_last + ticks * dt - (self.t0 or 0.0)
         xc = x[:, None]
-        mean_r = np.empty_like(resid)
+        mean_r = np.empty_like(resid)  # each grid step's mean residual: its two ends averaged (the first, its own)
         mean_r[0] = resid[0] + resid[0]
         np.add(resid[:-1], resid[1:], out=mean_r[1:])
         mean_r *= 0.5

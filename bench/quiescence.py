@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 from specfuse.estimate.heave import PadHeave  # noqa: E402
 from specfuse.evaluation.benchmark import parse_seeds  # noqa: E402
 from specfuse.predict.methods import DEFAULT_METHOD, make_predictor  # noqa: E402
-from specfuse.predict.quiescence import DeckAcceleration, QuiescenceConfig, _windows, landable_outlook  # noqa: E402
+from specfuse.predict.quiescence import DeckAcceleration, QuiescenceConfig, landable_outlook, runs_at_least  # noqa: E402
 from specfuse.scenario import load_scenario  # noqa: E402
 from specfuse.world.build import build_world  # noqa: E402
 
@@ -96,7 +96,7 @@ def score(issues: list[dict], c: QuiescenceConfig) -> dict:
             if band is not None:
                 hits[band][0] += int(truth[k : k + n_len + 1].all())
                 hits[band][1] += 1
-        for start, length in _windows(t, truth, c.min_length_s):
+        for start, length in runs_at_least(t, truth, c.min_length_s):
             band = _band(start - t[0])
             if band is None or start == t[0]:
                 continue  # a window already open at issue is not a forecast

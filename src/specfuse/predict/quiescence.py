@@ -35,7 +35,7 @@ from specfuse.core.geometry import rotate_by_euler
 from specfuse.core.messages import DeckSample
 from specfuse.predict.deck import DeckForecast
 
-__all__ = ["DeckAcceleration", "LandableOutlook", "QuiescenceConfig", "landable_outlook"]
+__all__ = ["DeckAcceleration", "LandableOutlook", "QuiescenceConfig", "landable_outlook", "runs_at_least"]
 
 
 @config
@@ -132,10 +132,10 @@ class LandableOutlook:
 
     def windows(self) -> list[tuple[float, float]]:
         """Every window within the outlook as ``(start s, length s)``, absolute times."""
-        return _windows(self.times_s, self.probability >= self.p_min, self.min_length_s)
+        return runs_at_least(self.times_s, self.probability >= self.p_min, self.min_length_s)
 
 
-def _windows(times_s: np.ndarray, ok: np.ndarray, min_length_s: float) -> list[tuple[float, float]]:
+def runs_at_least(times_s: np.ndarray, ok: np.ndarray, min_length_s: float) -> list[tuple[float, float]]:
     """Runs of ``ok`` at ``times_s`` lasting at least ``min_length_s``, as ``(start, length)``; a run's length
     counts to the grid time after its last (a run that reaches the end counts to the end)."""
     dt = float(times_s[1] - times_s[0])
@@ -182,6 +182,6 @@ def landable_outlook(forecast: DeckForecast, heave_std_m: float, accel_std_mps2:
     a_norm = np.linalg.norm(acc, axis=1)
     p *= ndtr((config.accel_max_mps2 - a_norm) / np.maximum(k * ratio * sigma_a, 1e-12))
     p = np.nan_to_num(p)
-    found = _windows(t, p >= config.p_min, config.min_length_s)
+    found = runs_at_least(t, p >= config.p_min, config.min_length_s)
     start, length = found[0] if found else (math.nan, 0.0)
     return LandableOutlook(t, p, start, length, config.p_min, config.min_length_s)

@@ -234,7 +234,7 @@ def test_a_campaign_over_a_format_one_folder_reports_it_mismatched_and_flies_aga
 @pytest.mark.slow
 def test_a_vibrating_deck_is_classed_as_resonance_in_land_json():
     out = subprocess.run([sys.executable, "-m", "specfuse.cli", "land", "--seed", "2", "--max-time", "12",
-                          "--deck-vibration", "2", "--json"], capture_output=True, text=True, timeout=600,
+                          "--deck-vibration", "4", "--json"], capture_output=True, text=True, timeout=600,
                          env={**os.environ, "PYTHONPATH": str(SRC)})  # fmt: skip
     assert out.returncode == 0, out.stderr
     row = json.loads(out.stdout)

@@ -85,3 +85,20 @@ def test_a_staged_descent_stops_at_the_stage_height_and_its_lowering_time_is_wha
     for k in range(120, 200):
         ref = g.reference(Phase.DESCEND, replace(pad, times_s=pad.times_s + 0.05 * k), 30)
     assert ref.state[0, 2] == pytest.approx(c.final_height_m) and g.lowering_time_s() == 0.0
+
+
+def test_a_ditch_from_near_the_deck_climbs_to_the_hold_height_before_it_flies_clear():
+    guidance = Guidance(GuidanceConfig(), GEAR)
+    pad = replace(outlook(), heave_std_m=0.77)  # sea state 5: the hold height clears four heave sigmas
+    hold = guidance.hold_height(pad)
+    start = np.array([0.2, 0.0, 0.5])  # the final height of a descent
+    guidance.ditch(start, pad)
+    path = guidance.reference(Phase.DITCH, pad, M - 1).state[:, :3]
+    below = path[:, 2] < hold - 1e-9
+    assert hold > 3.0 and below[0] and not below[-1]
+    np.testing.assert_allclose(path[below, :2], np.tile(start[:2], (below.sum(), 1)))  # straight up first
+    assert np.all(np.diff(path[below, 2]) > 0) and path[-1, 0] > start[0] + 0.2  # then level, away from the pad
+    high = Guidance(GuidanceConfig(), GEAR)
+    high.ditch(np.array([0.2, 0.0, hold + 1.0]), pad)  # already above it: level at once
+    level = high.reference(Phase.DITCH, pad, M - 1).state[:, :3]
+    assert np.allclose(level[:, 2], hold + 1.0) and level[-1, 0] > 2.0

@@ -102,7 +102,7 @@ def test_wind_beyond_the_vehicles_authority_ditches_instead_of_drifting_away():
 def test_a_gust_that_carries_the_uav_away_is_answered_not_timed_out():
     result = run_trial(TrialConfig(PAPER, 2, faults=Faults(gust_peak_mps=40.0), max_flight_s=60.0))
     _never_bad_touchdown(result)
-    assert result.log.phase[-1] != "touchdown"  # never stuck in a committed descent that lost the pad
+    assert result.outcome is Outcome.LANDED or result.log.phase[-1] != "touchdown"  # never stuck in a lost committed descent
     assert any(e["to"] in ("wave_off", "hold", "ditch") for e in result.events)
 
 

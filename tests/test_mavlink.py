@@ -196,9 +196,9 @@ def test_a_landing_over_mavlink_loopback_matches_the_in_process_trial():
     # The in-process trial flies in its own process meanwhile: the loopback pair runs in lock-step, one side waiting
     # for the other, so the two together leave a core for it.
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-        reference_future = pool.submit(run_trial, _config(60.0))
+        reference_future = pool.submit(run_trial, _config(120.0))
         # Link health is not under test here: timeouts long enough that a stall of a loaded machine is not a lost link.
-        result, log, code, report, err = _fly(60.0, LinkFaults(bad_every=50, seed=3),
+        result, log, code, report, err = _fly(120.0, LinkFaults(bad_every=50, seed=3),
                                               timeouts=("--heartbeat-timeout", "30", "--state-timeout", "30"))
         reference = reference_future.result(timeout=PATIENCE_S).to_dict()
     flown = result.to_dict()

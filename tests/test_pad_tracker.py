@@ -115,3 +115,32 @@ def test_the_offset_keeps_the_frames_offset_and_leaves_out_the_wave_error():
     pos, _ = tracker.correction(t, np.array([0.0]))
     assert abs(pos[0][2] - (offset[2] + wave[2])) < 0.03  # the correction follows the wave
     np.testing.assert_allclose(tracker.offset(), offset, atol=0.02)  # the 0.4 m wave averages out of the offset
+
+
+def _correction_error_at_height(config: TrackerConfig, height_m: float = 3.4, seconds: float = 12.0) -> float:
+    """RMS error per axis (m) of the correction 0.3 s ahead, over the last half of a hold at ``height_m`` above
+    a pad the forecast misses by a constant offset, fixed at 25 Hz with the camera's noise at that range."""
+    rng = np.random.default_rng(7)
+    tracker = PadTracker(CAMERA, config)
+    predicted, offset = np.array([1.0, 0.5, 0.4]), np.array([0.03, -0.02, 0.01])
+    uav = predicted + [0.0, 0.0, height_m]
+    noise = 0.002 + 0.002 * height_m**2  # the simulated camera's noise per axis (vehicle.sensors)
+    errors = []
+    for k in range(int(seconds * 25)):
+        t = k / 25.0
+        tracker.record(t, predicted)
+        tracker.update(_fix(t, predicted + offset, rng, noise_m=noise, uav=uav), _uav(t, uav))
+        if t >= seconds / 2:
+            errors.append(tracker.correction(t, np.array([0.3]))[0][0] - offset)
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def test_the_correction_averages_the_camera_noise_at_the_hold_height():
+    noise = 0.002 + 0.002 * 3.4**2
+    assert _correction_error_at_height(TrackerConfig()) < 0.6 * noise
+    assert _correction_error_at_height(TrackerConfig(rate_noise=0.6)) > noise  # a fast rate does worse than one fix
+
+
+def test_the_camera_is_one_part_of_a_fix_noise():
+    with pytest.raises(ValueError, match="camera_noise_m"):
+        TrackerConfig(camera_noise_m=0.02, fix_noise_m=0.01)

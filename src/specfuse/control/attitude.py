@@ -105,12 +105,17 @@ class AttitudeCommand:
         The requested wrench could not be produced: tilt limit active, downward force
         requested, or the mixer had to cut the collective or the roll/pitch moments (a cut yaw moment does not count).
         The thrust-axis cone is a constraint the caller chose and does not count.
+    accel_mps2 : ndarray, shape (3,)
+        The world acceleration (gravity excluded) the thrust force asked for gives with the given external
+        acceleration: the request inside the tilt limit and the thrust-axis cone, what an autopilot that flies
+        an acceleration setpoint must be sent to keep them, m/s^2.
     """
 
     motor_thrusts_n: np.ndarray
     collective_n: float
     quaternion_des: np.ndarray
     saturated: bool
+    accel_mps2: np.ndarray
 
 
 _ZERO3 = np.zeros(3)
@@ -260,7 +265,8 @@ class GeometricController:
         lag = self._lag
         self._thrust_model = [c + (t - c) * lag for c, t in zip(thrusts, thrust_now)]
         quat_des = matrix_to_quat(np.array([[b1x, b2x, dx], [b1y, b2y, dy], [b1z, b2z, dz]]))
-        return AttitudeCommand(np.array(thrusts), sum(thrusts), quat_des, saturated)
+        accel = np.array([fmag * dx / m + ex, fmag * dy / m + ey, fmag * dz / m + ez - GRAVITY_MPS2])
+        return AttitudeCommand(np.array(thrusts), sum(thrusts), quat_des, saturated, accel)
 
     def _mix(self, collective: float, mx: float, my: float, mz: float) -> tuple[list[float], bool]:
         """Motor thrusts for the wrench, keeping roll/pitch, then collective, then yaw; and whether roll/pitch or collective was cut."""

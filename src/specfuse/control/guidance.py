@@ -224,14 +224,15 @@ class Guidance:
         self._fixed = np.asarray(position_m, float) + v * np.linalg.norm(v) / (2.0 * self.config.hold_decel_mps2)
 
     def ditch(self, position_m: np.ndarray, pad: PadOutlook) -> None:
-        """Ditch from now on: out to ``ditch_distance_m`` from the pad (on the UAV's side of it), then down into the water."""
+        """Ditch from now on: up to the hold height if lower (clear of the heaving deck), out to ``ditch_distance_m``
+        from the pad (on the UAV's side of it), then down into the water."""
         p = np.asarray(position_m, float)
         away = p[:2] - pad.mean_position_m[0, :2]
         distance = float(np.linalg.norm(away))
         direction = away / distance if distance > 1e-6 else np.array([math.cos(pad.heading_rad + 0.5 * math.pi),
                                                                        math.sin(pad.heading_rad + 0.5 * math.pi)])  # fmt: skip
         xy = pad.mean_position_m[0, :2] + direction * max(distance, self.config.ditch_distance_m)
-        self._fixed = np.array([xy[0], xy[1], p[2]])
+        self._fixed = np.array([xy[0], xy[1], max(p[2], float(pad.mean_position_m[0, 2]) + self.hold_height(pad))])
         self._fixed_ref = p.copy()
         self._t_last = float(pad.times_s[0])
 
@@ -256,9 +257,12 @@ class Guidance:
         return Reference(np.hstack([ref_p, ref_v]), np.zeros((t.size - 1, 3)), z_min, pad.heading_rad, None)
 
     def _ditch_step(self, p: np.ndarray, dt: float) -> np.ndarray:
-        """The ditch reference ``dt`` later: level toward the ditch point, then straight down."""
+        """The ditch reference ``dt`` later: straight up to the ditch point's height, level toward it, then straight down."""
         c = self.config
         target = self._fixed
+        clear = float(np.linalg.norm(p[:2] - target[:2])) < c.hold_tolerance_m
+        if not clear and p[2] < target[2]:
+            return np.array([p[0], p[1], min(p[2] + c.approach_speed_mps * dt, target[2])])
         xy = _toward(p[:2], target[:2], np.array(c.approach_speed_mps * dt))
         clear = float(np.linalg.norm(xy - target[:2])) < c.hold_tolerance_m
         z = p[2] - c.ditch_descent_mps * dt if clear else p[2]

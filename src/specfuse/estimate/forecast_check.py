@@ -11,8 +11,8 @@ it lets a descent commit, and while the committed descent can still hold off.
 
 Each evidence counts only once it rests on enough comparisons (``min_weight``, in weighted
 samples); before that it reads ``inf`` (no evidence is not good evidence). A tag fix's own noise
-(its modelled variance, which grows with range) is taken out of its squared error, so what is
-judged is the forecast's error, not the camera's at the height the UAV holds.
+(the camera's modelled variance, which grows with range) is taken out of its squared error, so what
+is judged is the forecast's error, not the camera's at the height the UAV holds.
 """
 
 from __future__ import annotations

@@ -36,10 +36,16 @@ class TrackerConfig:
 
     Attributes
     ----------
-    rate_noise : random-walk intensity of the error rate, m/s^2 / sqrt(Hz).
+    rate_noise : random-walk intensity of the error rate, m/s^2 / sqrt(Hz). 0.07 minimises the flown
+        forecast's error at the forecast check's horizon, UAV-relative, on tuning seeds 301-302 of
+        paper-sim and sea-state-5-following; a faster rate (0.6) follows each fix's noise and doubles that error
+        (``docs/decisions/0015-tag-tracker-rate-noise.md``).
     fix_noise_m : standard deviation of one fix at zero range, m (tag noise plus the UAV estimate's).
     fix_noise_slope_1pm : growth of that standard deviation with the square of the range, 1/m
         (a fiducial's pose error grows with range squared).
+    camera_noise_m : standard deviation of the camera's own fix at zero range, m (the tag detector alone,
+        growing with range as above): what the forecast check takes out of a fix's squared error. The UAV
+        estimate's part of ``fix_noise_m`` is left in, since the corrected forecast shares most of it.
     max_rejects : after this many fixes rejected in a row the filter restarts from the next one
         (it, not the camera, is then the one that is wrong).
     drift_time_s : ``T``, how long a rate error keeps growing into the forecast, s.
@@ -49,9 +55,15 @@ class TrackerConfig:
         long against a wave period, so what is left is the frames' offset, not the forecast's wave error.
     """
 
-    rate_noise: Positive = 0.6
+    rate_noise: Positive = 0.07
     fix_noise_m: Positive = 0.01
     fix_noise_slope_1pm: Positive = 0.002
+    camera_noise_m: Positive = 0.002
+
+    def __post_init__(self) -> None:
+        if self.camera_noise_m > self.fix_noise_m:
+            raise ValueError(f"camera_noise_m={self.camera_noise_m!r} is invalid; it must be at most "
+                             f"fix_noise_m={self.fix_noise_m!r} (the camera is one part of a fix's noise)")  # fmt: skip
     max_rejects: PositiveInt = 10
     drift_time_s: Positive = 0.5
     gate_m: Positive = 0.5
@@ -121,6 +133,11 @@ class PadTracker:
         """The modelled standard deviation of one fix per axis at its range, m."""
         c = self.config
         return c.fix_noise_m + c.fix_noise_slope_1pm * tag.range_m**2
+
+    def camera_noise_std_m(self, tag: TagSample) -> float:
+        """The modelled standard deviation of the camera's own part of one fix per axis at its range, m."""
+        c = self.config
+        return c.camera_noise_m + c.fix_noise_slope_1pm * tag.range_m**2
 
     def update(self, tag: TagSample, uav: UavEstimate) -> bool:
         """Apply one fix, with the UAV estimate at its capture time; False if it was rejected."""

@@ -94,7 +94,9 @@ class CycleOutput:
     forecast_errors: ForecastErrors | None = None
     """The forecast's realised errors at the touchdown's horizon (:mod:`specfuse.estimate.forecast_check`)."""
     accel_command_mps2: np.ndarray | None = None
-    """The MPC's acceleration command (3,), world ENU, gravity excluded: the feedforward an autopilot is sent."""
+    """The acceleration (3,) the attitude controller's thrust gives with the estimated external acceleration, world
+    ENU, gravity excluded: the MPC's command inside the tilt limit and the thrust-axis cone, the feedforward an
+    autopilot is sent (so it meets the deck inside the cone too)."""
     reference_yaw_rad: float | None = None
     """The heading the attitude controller is asked to hold (rad, ENU: counter-clockwise from east)."""
     predicted_path_m: np.ndarray | None = None
@@ -284,7 +286,8 @@ class OnboardStack:
         for tag in frame.tags:
             uav_then = self.estimator.estimate_at(tag.t_measured_s)
             self.tracker.update(tag, uav_then)
-            self.check.check_pad(tag.t_measured_s, self.tracker.pad_position(tag, uav_then), self.tracker.fix_noise_std_m(tag))
+            self.check.check_pad(tag.t_measured_s, self.tracker.pad_position(tag, uav_then),
+                                 self.tracker.camera_noise_std_m(tag))
         est = self.estimator.estimate
         if self.environment is not None:
             self.environment.observe_uav(t_s, est.velocity_mps, est.quaternion, est.external_accel_mps2)
@@ -328,7 +331,7 @@ class OnboardStack:
         timings = dict(zip(MODULES, [*ms, sum(ms)]))
         return CycleOutput(cmd.motor_thrusts_n, phase, ref.state[0, :3], pad_1s, pad.p_conf, cmd.saturated, timings,
                            pad.times_s[: ref.state.shape[0]], ref.state[:, 3:], unmatched, est.position_m,
-                           self._planner_status, self.check.errors(), accel_command_mps2=sol.accel_mps2,
+                           self._planner_status, self.check.errors(), accel_command_mps2=cmd.accel_mps2,
                            reference_yaw_rad=float(ref.yaw_rad), predicted_path_m=sol.state_plan[:, :3],
                            planned_trajectory=self._plan, pad_forecast_1s_std_m=pad_1s_std)  # fmt: skip
 

@@ -20,12 +20,12 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import math  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from entry import run, write  # noqa: E402
 from specfuse.cli_checks import seed_list  # noqa: E402
 from specfuse.evaluation.landability import LandabilityConfig, landability, pad_in_wind  # noqa: E402
 from specfuse.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
@@ -115,14 +115,8 @@ def main() -> None:
         row = results["scenarios"][-1]
         print(row["scenario"], row["lean_deg_median"], {b: v["seeds_with_a_window"] for b, v in row["budgets"].items()},
               flush=True)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "landability.json").write_text(json.dumps(results, indent=1) + "\n")
-    (out / "LANDABILITY.md").write_text(markdown(results))
-    print(markdown(results))
+    write(args.out, "landability", results, markdown(results))
 
 
 if __name__ == "__main__":
-    from entry import run
-
     run(main)

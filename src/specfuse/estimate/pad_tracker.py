@@ -59,16 +59,16 @@ class TrackerConfig:
     fix_noise_m: Positive = 0.01
     fix_noise_slope_1pm: Positive = 0.002
     camera_noise_m: Positive = 0.002
-
-    def __post_init__(self) -> None:
-        if self.camera_noise_m > self.fix_noise_m:
-            raise ValueError(f"camera_noise_m={self.camera_noise_m!r} is invalid; it must be at most "
-                             f"fix_noise_m={self.fix_noise_m!r} (the camera is one part of a fix's noise)")  # fmt: skip
     max_rejects: PositiveInt = 10
     drift_time_s: Positive = 0.5
     gate_m: Positive = 0.5
     history_s: Positive = 1.0
     offset_memory_s: Positive = 20.0
+
+    def __post_init__(self) -> None:
+        if self.camera_noise_m > self.fix_noise_m:
+            raise ValueError(f"camera_noise_m={self.camera_noise_m!r} is invalid; it must be at most "
+                             f"fix_noise_m={self.fix_noise_m!r} (the camera is one part of a fix's noise)")  # fmt: skip
 
 
 _RATE_PRIOR_VAR = 0.04

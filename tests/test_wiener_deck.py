@@ -51,6 +51,8 @@ def test_the_trend_shift_is_the_trend_after_the_predicted_ticks():
     grid = np.arange(1, n + 1) * step
     resid = 0.3 * np.sin(0.9 * grid * dt)[:, None] * np.ones((1, 6))
     shift = trend.shift(t[-1], dt, grid, resid)
+    assert shift.shape == (n + 1, 6) and not shift[0].any()  # the present first: no movement yet
+    shift = shift[1:]
     # brute force: every tick of the grid step at that step's mean residual, as the shift assumes
     import copy
 

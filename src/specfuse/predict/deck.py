@@ -43,7 +43,7 @@ from specfuse.core.geometry import euler_elements, euler_rotation, euler_to_matr
 from specfuse.core.interfaces import SignalPredictor
 from specfuse.core.messages import DeckSample
 from specfuse.core.params import DeckGeometry
-from specfuse.predict.base import NotReadyError, SignalForecast
+from specfuse.predict.base import NotReadyError
 
 __all__ = ["PLAUSIBLE_LIMITS", "DeckForecast", "DeckPredictor", "MeanPadTrack", "StreamStats"]
 
@@ -139,6 +139,7 @@ class _Trend:
     def __init__(self, tau_s: float, sloped: np.ndarray) -> None:
         self.tau_s = tau_s
         self.sloped = [bool(v) for v in sloped]  # fit a line (True) or only a level (False)
+        self._sloped = np.array(self.sloped)
         self.s = [[0.0] * 6 for _ in range(5)]  # w, wt, wtt, wy, wty
         self.t0: float | None = None
         self._decay: tuple[float, float] = (math.nan, math.nan)  # (dt, exp(-dt / tau)) last used
@@ -197,7 +198,8 @@ class _Trend:
         return [a + b * x for a, b in zip(level, slope)]
 
     def shift(self, t_last: float, dt: float, ticks: np.ndarray, resid: np.ndarray) -> np.ndarray:
-        """How far the trend will have moved at ``t_last + ticks * dt`` once those ticks are in, ``(K, 6)``.
+        """How far the trend will have moved at ``t_last + ticks * dt`` once those ticks are in, ``(K + 1, 6)``
+        with the present (no movement) first.
 
         ``ticks`` (K,) are whole ticks ahead on an even grid (``ticks[0]`` its step) and ``resid``
         (K, 6) the residual expected about the present trend there; each grid step stands for
@@ -218,17 +220,19 @@ class _Trend:
         # one running sum for all five: the weight, its moments in time, the residual's (column by column)
         sums = np.cumsum(np.hstack([bq, bqx, bq * (x * x)[:, None], bq * mean_r, bqx * mean_r]), axis=0)
         ahead = decay ** ticks[:, None]
-        now = self.s  # w, wt, wtt, wy, wty (6 each)
-        w = ahead * (np.array(now[0]) + sums[:, 0:1])
-        wt = ahead * (np.array(now[1]) + sums[:, 1:2])
-        wtt = ahead * (np.array(now[2]) + sums[:, 2:3])
+        now = np.array(self.s[:3])  # w, wt, wtt (6 each)
+        w = ahead * (now[0] + sums[:, 0:1])
+        wt = ahead * (now[1] + sums[:, 1:2])
+        wtt = ahead * (now[2] + sums[:, 2:3])
         r = ahead * sums[:, 3:9]
         xr = ahead * sums[:, 9:15]
         det = w * wtt - wt * wt
-        sloped = np.array(self.sloped) & (det > 1e-9 * np.maximum(w * wtt, 1e-300))
+        sloped = self._sloped & (det > 1e-9 * np.maximum(w * wtt, 1e-300))
         db = np.where(sloped, (w * xr - wt * r) / np.where(sloped, det, 1.0), 0.0)
         da = (r - db * wt) / np.maximum(w, 1e-300)
-        return da + db * xc
+        out = np.zeros((ticks.size + 1, 6))
+        np.add(da, db * xc, out=out[1:])
+        return out
 
 
 @dataclass(frozen=True)
@@ -284,6 +288,8 @@ class DeckPredictor:
         self.reset_gap_s = reset_gap_s
         self.consistent_trend = consistent_trend
         self._frozen_ticks = max(2, int(round(frozen_s * rate_hz)))
+        self._shift_step = max(1, int(round(_SHIFT_STEP_S / self.dt_s)))  # ticks per trend-shift grid point
+        self._shift_grids: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.stats = StreamStats()
         self._reset()
 
@@ -696,11 +702,11 @@ class DeckPredictor:
             raise NotReadyError("the deck predictor has too little history to forecast yet")
         times = np.atleast_1d(np.asarray(times_s, float))
         ahead = np.maximum(times - self.t_last, 0.0)
-        step = max(1, int(round(_SHIFT_STEP_S / self.dt_s)))
+        step = self._shift_step
         n_grid = math.ceil(min(ahead.max(initial=0.0), _SHIFT_HORIZON_S) / (step * self.dt_s))
-        grid = np.arange(1, n_grid + 1) * step
-        both = self.method.forecast(np.concatenate([ahead, grid * self.dt_s]))
-        f = SignalForecast(both.horizons_s[: times.size], both.mean[: times.size], both.std[: times.size])
+        grid, grid_s = self._shift_grid(n_grid)
+        both = self.method.forecast(np.concatenate([ahead, grid_s]))
+        mean, std = both.mean[: times.size], both.std[: times.size]
         trend = self._trend(times)
         psi = self._trend.values_at(self.t_last)[5]
         c, s = np.cos(psi), np.sin(psi)
@@ -709,12 +715,12 @@ class DeckPredictor:
             resid = both.mean[times.size :].copy()
             resid[:, :3] = resid[:, :3] @ r_track.T  # world frame, as the trend is
             resid = np.nan_to_num(resid) if np.isnan(resid).any() else resid  # nan_to_num's cost, only when needed
-            shift = np.vstack([np.zeros((1, 6)), self._trend.shift(self.t_last, self.dt_s, grid, resid)])
+            shift = self._trend.shift(self.t_last, self.dt_s, grid, resid)
             u = np.minimum(ahead / (step * self.dt_s), n_grid)  # linear between grid points, held past the last
             lo = np.minimum(u.astype(int), n_grid - 1)
             at_lo = shift.take(lo, axis=0)
             trend = trend + at_lo + (u - lo)[:, None] * (shift.take(lo + 1, axis=0) - at_lo)
-        xyz = f.mean[:, :3]
+        xyz = mean[:, :3]
         missing = np.isnan(xyz)
         if missing.any():  # a log without surge or sway still has heave
             cg = trend[:, :3] + np.nan_to_num(xyz) @ r_track.T
@@ -722,13 +728,20 @@ class DeckPredictor:
             cg[missing[:, 2], 2] = np.nan
         else:
             cg = trend[:, :3] + xyz @ r_track.T
-        att = trend[:, 3:] + f.mean[:, 3:]
+        att = trend[:, 3:] + mean[:, 3:]
         rot = euler_to_matrix(att[:, 0], att[:, 1], att[:, 2])
         pad = cg + np.einsum("nij,j->ni", rot, self._pad_offset)
         # Linearised: d pad = R_track d xi - R_track [r_pad]x d theta, DoFs independent.
         jac = np.hstack([r_track, -r_track @ self._pad_skew])
-        pad_std = np.sqrt((f.std**2) @ (jac**2).T)
-        return DeckForecast(times, f.mean, f.std, cg, att, pad, pad_std, self.p_conf(), rot[:, :, 2])
+        pad_std = np.sqrt((std**2) @ (jac**2).T)
+        return DeckForecast(times, mean, std, cg, att, pad, pad_std, self.p_conf(), rot[:, :, 2])
+
+    def _shift_grid(self, n_grid: int) -> tuple[np.ndarray, np.ndarray]:
+        """The trend-shift grid of ``n_grid`` points: whole ticks ahead and their horizons (s), made once per size."""
+        if n_grid not in self._shift_grids:
+            grid = np.arange(1, n_grid + 1) * self._shift_step
+            self._shift_grids[n_grid] = (grid, grid * self.dt_s)
+        return self._shift_grids[n_grid]
 
     def mean_pad(self, times_s: np.ndarray) -> np.ndarray:
         """Pad centre (m, 3) world ENU at ``times_s`` on the vessel's mean track: the trend alone, no waves.

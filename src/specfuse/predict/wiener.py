@@ -184,6 +184,7 @@ class WienerPredictor:
         self._tick = -1
         self._coef: np.ndarray | None = None  # (p_active, (J + 1) 6): knot j, DoF d in column 6 j + d
         self._active = np.zeros(0, dtype=int)  # indices into the full feature vector used by _coef
+        self._active_bins = (self._f_start[:0], self._f_width[:0], self._f_chan[:0])  # their bins, bar the constant
         self._mse = np.zeros((j1, _N_DOF))  # measured squared error against the target, per knot
         self._n_err = np.zeros((j1, _N_DOF))
         self._noise_var = np.zeros(_N_DOF)  # one tick's white noise, per value channel
@@ -263,8 +264,7 @@ class WienerPredictor:
         z = z.copy()
         fill = self._last_z.copy()
         if self._ready:
-            x, o = self._features(self._tick)
-            knots = self._predict_knots(x, o)
+            knots = self._knots_now()
             f = 1.0 / self._k  # one tick is this fraction of the first knot step
             ahead = (1.0 - f) * knots[0] + f * knots[1]
             fill[:_N_DOF] = np.where(np.isfinite(ahead), ahead, fill[:_N_DOF])
@@ -456,11 +456,22 @@ class WienerPredictor:
         job["done"] = b
         if b == job["rhs"].shape[1]:
             self._coef, self._active, self._var_signal = job["coef"], job["active"], job["var"]  # (p, (J + 1) 6)
+            bins = self._active[1:] - 1  # the constant is always active and first (its weight is the rows')
+            self._active_bins = (self._f_start[bins], self._f_width[bins], self._f_chan[bins])
             self._job = None
 
     def _predict_knots(self, x: np.ndarray, o: np.ndarray) -> np.ndarray:
         """Every knot's forecast ``(J + 1, 6)`` from a full feature vector (missing entries as 0)."""
-        xa = np.where(o, x, 0.0).take(self._active)
+        return self._knots_from(np.where(o, x, 0.0).take(self._active))
+
+    def _knots_now(self) -> np.ndarray:
+        """:meth:`_predict_knots` at the latest tick, gathering only the active features (a bin with
+        no sample is already 0): the forecast's path."""
+        means, _ = self._hist.gather(self._tick, *self._active_bins)
+        return self._knots_from(np.concatenate(([1.0], means)))
+
+    def _knots_from(self, xa: np.ndarray) -> np.ndarray:
+        """Every knot's forecast ``(J + 1, 6)`` from the active features ``xa``; NaN for a DoF never seen."""
         out = (xa @ self._coef).reshape(self._n_knots, _N_DOF)
         if not self._seen[:_N_DOF].all():
             out[:, ~self._seen[:_N_DOF]] = np.nan
@@ -472,8 +483,7 @@ class WienerPredictor:
         if not self.ready:
             raise NotReadyError("WienerPredictor needs min_history_s of data and scored forecasts before forecasting")
         h = check_horizons(horizons_s)
-        x, o = self._features(self._tick)
-        knots = self._predict_knots(x, o)
+        knots = self._knots_now()
         var = self._error_var()
         step = self._k * self.dt_s
         last = self._n_knots - 1

@@ -186,6 +186,24 @@ def test_report_from_the_dataset_alone(flown, tmp_path, capsys):
         assert png.read_bytes()[:4] == b"\x89PNG" and f"figures/{name}" in text
 
 
+def test_the_lake_tables_set_the_online_estimates_beside_the_truth(tmp_path):
+    """Table III reads each lake trial's recorded wind and wave estimates and their truth (mean ± std over seeds)."""
+    result = run_campaign([_base(scenario="lake-1", max_time=4.0)], [1, 2], out=tmp_path)  # 3 s for a peak
+    assert cli.main(["report", str(tmp_path)]) == 0
+    text = (tmp_path / "report.md").read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("| lake-1 | specfuse |") and "paper" not in ln
+                and ln.count("|") == 12)  # fmt: skip
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    for i, (side, key) in enumerate((s, k) for k in ("wind_mean_mps", "wind_max_mps", "wave_height_m")
+                                    for s in ("environment_truth", "environment_estimate")):  # fmt: skip
+        values = np.array([r[side][key] for r in result.rows if r[side][key] is not None])
+        assert values.size, (side, key)
+        assert cells[2 + i] == f"{values.mean():.2f} ± {values.std(ddof=1):.2f}"
+    assert cells[8:] == ["7.2", "9.4", "1.5"]  # the paper's lake trial 1
+    assert "not recorded" not in text
+    assert "| lake-1 | specfuse | 2 |" in text  # Table IV: both trials
+
+
 def test_report_of_a_folder_without_trials_is_one_line(capsys, tmp_path):
     (tmp_path / TRIALS_DIR).mkdir()
     (tmp_path / TRIALS_DIR / "part-x.parquet").write_bytes(b"junk")

@@ -90,6 +90,11 @@ def _mean_std(values: np.ndarray, digits: int = 2) -> str:
     return f"{values.mean():.{digits}f} ± {values.std(ddof=1):.{digits}f}"
 
 
+def _environment(rows: list[dict], side: str, key: str) -> str:
+    """``key`` of each trial's ``environment_truth`` or ``environment_estimate``, as mean ± std ("-" where none)."""
+    return _mean_std(np.array([r[side][key] for r in rows if r[side] and r[side][key] is not None], float))
+
+
 def _rate(rows: list[dict]) -> str:
     wins = sum(bool(r["success"]) for r in rows)
     low, high = success_interval(wins, len(rows))
@@ -199,9 +204,9 @@ def _lake_tables(groups: list[Group]) -> list[str]:
     cond, outcome = [], []
     for g in sorted(lake, key=lambda g: int(g.scenario.split("-")[1])):  # stable: systems stay in their order
         paper = PAPER_LAKE.get(g.scenario, {})
-        r0 = g.rows[0]
-        cond.append([g.scenario, g.system, f"{r0['scenario_wind_mps']:g}", "not recorded", f"{r0['scenario_hs_m']:g}",
-                     "not recorded", str(paper.get("mean_wind_mps", "-")), str(paper.get("max_wind_mps", "-")),
+        env = [_environment(g.rows, side, key) for key in ("wind_mean_mps", "wind_max_mps", "wave_height_m")
+               for side in ("environment_truth", "environment_estimate")]  # fmt: skip
+        cond.append([g.scenario, g.system, *env, str(paper.get("mean_wind_mps", "-")), str(paper.get("max_wind_mps", "-")),
                      str(paper.get("wave_height_m", "-"))])  # fmt: skip
         times = _values(g.rows, "landing_time_s")
         ends = sorted({r["outcome"] for r in g.rows})
@@ -211,12 +216,15 @@ def _lake_tables(groups: list[Group]) -> list[str]:
     return [
         "## Table III: lake trial conditions, online estimates beside the truth",
         "",
-        "Truth: the scenario's mean wind and significant wave height (Hs). **Gap:** the stack's online wind and "
-        "wave estimates are not among a trial's recorded fields, so their columns stay empty until trials record "
-        "them. The paper's columns are its measured mean wind, peak wind and wave height.",
+        "Mean ± standard deviation over the trials. The estimates are the stack's own, made in flight: the wind "
+        "from the UAV's state estimate, thrust and drag model, the significant wave height (4 sqrt(m0)) from the "
+        "deck IMU stream. The truth is the wind where the UAV flew (its mean speed, and the largest 3 s running "
+        "mean as the peak) and the scenario's Hs. The paper's columns are its measured mean wind, peak wind and "
+        "wave height.",
         "",
-        *_table(["scenario", "system", "wind truth m/s", "wind estimate", "Hs truth m", "wave estimate",
-                 "paper mean wind m/s", "paper peak wind m/s", "paper wave height m"], cond),  # fmt: skip
+        *_table(["scenario", "system", "mean wind m/s, truth", "estimate", "peak wind m/s, truth", "estimate",
+                 "Hs m, truth", "estimate", "paper mean wind m/s", "paper peak wind m/s", "paper wave height m"],
+                cond),  # fmt: skip
         "",
         "## Table IV: lake trial outcomes",
         "",

@@ -62,7 +62,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=300.0)
     parser.add_argument("--parts", default="scenarios,adaptation,real,timing")
     parser.add_argument("--adaptation-methods", default="wiener,specfuse,ar", help="methods the adaptation part runs")
-    parser.add_argument("--real-methods", default="wiener,ar,specfuse,fft-kf", help="methods the real part runs")
+    parser.add_argument("--real-methods", default="wiener,wiener-ridges,ar,specfuse,fft-kf", help="methods the real part runs")
     parser.add_argument("--records", default="", help="real part: only records whose label contains one of these")
     parser.add_argument("--max-span-s", type=float, default=np.inf, help="real part: score each record's first this many seconds")
     args = parser.parse_args()

@@ -149,6 +149,34 @@ def test_the_innovation_flags_a_change_of_sea_and_the_model_adapts():
     assert window(results["discount"], 2600, 3200) < 0.8 * window(results["forget only"], 2600, 3200)
 
 
+def test_on_a_clean_sea_the_ridge_candidates_keep_the_lightest(sea):
+    """Where the lightest ridge forecasts best, every knot keeps it: the same forecasts as that ridge alone, bit for bit."""
+    _, x, _ = sea
+    alone = WienerPredictor(DT, 6, WienerConfig(ridges=(1e-4,)))
+    chooser = WienerPredictor(DT, 6, WienerConfig(ridges=(1e-4, 1e-2, 1e-1)))
+    e_alone, e_chooser = errors(alone, x, 2.0, 150.0), errors(chooser, x, 2.0, 150.0)
+    assert e_alone.shape[0] > 200 and np.array_equal(e_alone, e_chooser)
+    assert not chooser._chosen.any()
+
+
+def test_after_a_change_of_sea_the_ridge_candidates_keep_the_error_down():
+    """Heave four times larger, at another period, from 250 s: the refits on moments still mostly of the old sea
+    go wild with the lightest ridge; knots that measure a heavier one doing better take it, and the error
+    in the minute after the change is a fraction of the lightest ridge's, with the steady error after as good."""
+    _, calm, _ = narrowband(5000, DT, 8, period_s=6.0)
+    _, rough, _ = narrowband(5000, DT, 9, period_s=10.0, amp=4.0)
+    x = np.where(np.arange(5000) < 2500, calm, rough)
+    rms = {}
+    for ridges in ((1e-4,), (1e-4, 1e-2, 1e-1)):
+        p = WienerPredictor(DT, 6, WienerConfig(ridges=ridges))
+        err = np.array([(i, p.forecast(np.array([2.0])).mean[0, 2] - x[i + 20]) for i in stream(p, x)
+                        if p.ready and 2000 <= i < 4980 and i % 5 == 0])  # fmt: skip
+        window = lambda a, b: np.sqrt(np.mean(err[(err[:, 0] >= a) & (err[:, 0] < b), 1] ** 2))  # noqa: E731
+        rms[len(ridges)] = (window(2600, 3200), window(3500, 4900))
+    assert rms[3][0] < 0.5 * rms[1][0]
+    assert rms[3][1] < 1.1 * rms[1][1]
+
+
 def test_a_slow_clock_forecasts_ten_of_its_steps():
     """At 1 Hz the bins are single ticks and the knots reach 10 s; an 18 s swell stays forecastable."""
     t, x, _ = narrowband(1200, 1.0, 11, period_s=18.0)

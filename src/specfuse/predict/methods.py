@@ -21,7 +21,7 @@ from specfuse.predict.deck import DeckPredictor
 from specfuse.predict.fft_kf import FFTKFPredictor
 from specfuse.predict.persistence import PersistencePredictor
 from specfuse.predict.specfuse import SpecFuseConfig, SpecFusePredictor
-from specfuse.predict.wiener import WienerPredictor
+from specfuse.predict.wiener import WienerConfig, WienerPredictor
 
 __all__ = ["DEFAULT_METHOD", "METHODS", "PREDICTORS", "make_predictor", "method_factory", "specfuse_config"]
 
@@ -43,6 +43,13 @@ def _wiener(sensor: DeckSensorModel | None) -> MethodFactory:
     return lambda dt: WienerPredictor(dt, 6)
 
 
+@PREDICTORS.register("wiener-ridges")
+def _wiener_ridges(sensor: DeckSensorModel | None) -> MethodFactory:
+    """The Wiener predictor solved for three ridges, each knot and DoF forecasting with the one its own errors favour
+    (docs/decisions/0017-wiener-ridge-from-the-stream.md)."""
+    return lambda dt: WienerPredictor(dt, 6, WienerConfig(ridges=WIENER_RIDGES))
+
+
 @PREDICTORS.register("fft-kf")
 def _fft_kf(sensor: DeckSensorModel | None) -> MethodFactory:
     return lambda dt: FFTKFPredictor(dt, 6)
@@ -57,6 +64,9 @@ def _ar(sensor: DeckSensorModel | None) -> MethodFactory:
 def _persistence(sensor: DeckSensorModel | None) -> MethodFactory:
     return lambda dt: PersistencePredictor(dt, 6)
 
+
+WIENER_RIDGES = (1e-4, 1e-2, 1e-1)
+"""The ridge candidates of ``wiener-ridges``: the default's, and two and three decades heavier."""
 
 METHODS = PREDICTORS.names()
 """The registered method names, SpecFuse (the paper's) first."""

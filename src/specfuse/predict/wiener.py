@@ -20,7 +20,10 @@ rows; the target is the mean of the ``bin_s`` of ticks centred on ``t + h_j`` (a
 noise is a fifth of one tick's and its curvature bias under 1 mm). Every ``refit_every_s`` the
 equations are solved on the channels that carried data over the last memory (correlation form,
 ridge ``ridge * p / n`` for ``p`` features and ``n`` rows), one Cholesky factor for every knot
-and DoF, on a tick of its own.
+and DoF, spread over ticks of their own. They are solved once per candidate of ``ridges``, and
+each knot and DoF forecasts with the candidate whose own forecasts have had the smallest
+measured error: a clean, well-sampled sea takes the lightest ridge, a noisy record whose lagged
+features are nearly collinear a heavier one, chosen from the stream itself.
 
 A forecast forms the features at the last tick and evaluates every knot (one matrix-vector
 product), interpolating between knots (cubic) and, past the last knot, tapering the mean to
@@ -82,7 +85,7 @@ class WienerConfig:
     max_horizon_s: float = 5.0
     taper_s: float = 2.0
     memory_tau_s: float = 120.0
-    ridge: float = 1e-4
+    ridges: tuple[float, ...] = (1e-4,)
     refit_every_s: float = 2.0
     min_history_s: float = 45.0
     error_tau_s: float = 20.0
@@ -101,8 +104,10 @@ class WienerConfig:
         for name in positive:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"WienerConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if not (self.ridge >= 0.0 and self.taper_s >= 0.0 and 0.0 < self.active_fraction <= 1.0 and self.discount <= 1.0):
-            raise ValueError("WienerConfig: need ridge >= 0, taper_s >= 0, 0 < active_fraction <= 1 and discount <= 1")
+        if not (self.ridges and all(r >= 0.0 for r in self.ridges) and self.taper_s >= 0.0
+                and 0.0 < self.active_fraction <= 1.0 and self.discount <= 1.0):  # fmt: skip
+            raise ValueError("WienerConfig: need at least one ridge, each >= 0, taper_s >= 0, 0 < active_fraction <= 1 "
+                             "and discount <= 1")  # fmt: skip
         if min(self.value_per_octave, self.value_alone_per_octave, self.value_octaves, self.derivative_per_octave,
                self.derivative_octaves) < 1:  # fmt: skip
             raise ValueError("WienerConfig: every layout needs at least one bin")
@@ -177,15 +182,20 @@ class WienerPredictor:
         # ring of the last J + 1 learning steps: features (full), their counts > 0, forecasts made there
         self._xr = np.zeros((j1, self._n_full))
         self._or = np.zeros((j1, self._n_full), dtype=bool)
-        self._pr = np.full((j1, j1, _N_DOF), np.nan)
+        n_ridge = len(cfg.ridges)
+        self._pr = np.full((j1, n_ridge, j1, _N_DOF), np.nan)  # per slot and ridge candidate
         self._yr = np.zeros((j1, _N_DOF))  # the targets of those steps, and whether observed
         self._vr = np.zeros((j1, _N_DOF), dtype=bool)
         self._step = -1  # learning steps taken
         self._tick = -1
-        self._coef: np.ndarray | None = None  # (p_active, (J + 1) 6): knot j, DoF d in column 6 j + d
+        self._coef: np.ndarray | None = None  # (p_active, R (J + 1) 6): candidate r, knot j, DoF d in column (J + 1) 6 r + 6 j + d
+        self._coef_chosen: np.ndarray | None = None  # (p_active, (J + 1) 6): each column from its chosen candidate
+        self._chosen = np.zeros((j1, _N_DOF), dtype=int)  # the candidate each knot and DoF forecasts with
         self._active = np.zeros(0, dtype=int)  # indices into the full feature vector used by _coef
         self._active_bins = (self._f_start[:0], self._f_width[:0], self._f_chan[:0])  # their bins, bar the constant
-        self._mse = np.zeros((j1, _N_DOF))  # measured squared error against the target, per knot
+        self._mse = np.zeros((n_ridge, j1, _N_DOF))  # measured squared error against the target, per candidate and knot
+        self._choice_mse = np.zeros((n_ridge, j1, _N_DOF))  # ... over the memory: what the candidate is chosen by
+        self._choice_w = min(1.0, k * dt_s / cfg.memory_tau_s)
         self._n_err = np.zeros((j1, _N_DOF))
         self._noise_var = np.zeros(_N_DOF)  # one tick's white noise, per value channel
         self._n_noise = 0
@@ -323,19 +333,24 @@ class WienerPredictor:
             self._choose_value_layouts()
         j1, slot = self._n_knots, self._step % self._n_knots
         x, o = self._features(c)
-        now = self._predict_knots(x, o) if self._coef is not None else np.full((j1, _N_DOF), np.nan)
+        n_ridge = self._mse.shape[0]
+        now = self._all_knots(x, o) if self._coef is not None else np.full((n_ridge, j1, _N_DOF), np.nan)
         # the forecasts of this target made j steps back are in slots (step - j) mod (J + 1); knot 0's is now
         back = (self._step - np.arange(j1)) % j1
-        made = self._pr.reshape(j1 * j1, _N_DOF).take(back * j1 + np.arange(j1), axis=0)  # (J + 1, 6), NaN where none was made
-        made[0] = now[0]
+        made = self._pr[back, :, np.arange(j1)].transpose(1, 0, 2)  # (R, J + 1, 6), NaN where none was made
+        made[:, 0] = now[:, 0]
         err = y - made
-        ok = np.isfinite(err) & valid
-        ji = self._innov_knot
-        self._innov = np.where(ok[ji] & (self._n_err[ji] > 0), err[ji] ** 2 / np.maximum(self._mse[ji], 1e-300), np.nan)
+        ok = np.isfinite(err[0]) & valid  # every candidate is installed at once: the same forecasts are missing
+        ji, chosen = self._innov_knot, self._chosen[self._innov_knot]
+        e_ji, mse_ji = err[chosen, ji, np.arange(_N_DOF)], self._mse[chosen, ji, np.arange(_N_DOF)]
+        self._innov = np.where(ok[ji] & (self._n_err[ji] > 0), e_ji**2 / np.maximum(mse_ji, 1e-300), np.nan)
         self._n_err += ok
         floor = self._fast_err_w if self._step <= self._fast_until else self._err_floor_w
         wgt = np.where(ok, np.maximum(1.0 / np.maximum(self._n_err, 1.0), floor), 0.0)
-        self._mse += wgt * (np.where(ok, err, 0.0) ** 2 - self._mse)
+        sq = np.where(ok, err, 0.0) ** 2
+        self._mse += wgt * (sq - self._mse)
+        self._choice_mse += np.where(ok, np.maximum(1.0 / np.maximum(self._n_err, 1.0), self._choice_w), 0.0) * (sq - self._choice_mse)
+        self._choose()
         self._watch()
         self._update_noise()
         self._xr[slot], self._or[slot], self._pr[slot] = x, o, now
@@ -438,41 +453,75 @@ class WienerPredictor:
         g = self._G[np.ix_(idx, idx)] / n
         d = np.sqrt(np.maximum(np.diag(g), 1e-300))
         r = g / np.outer(d, d)
-        r[np.diag_indices_from(r)] += self.config.ridge * idx.size / rows + 1e-10
         rhs = (self._C[:, idx, :] / (n * d[None, :, None])).transpose(1, 0, 2).reshape(idx.size, -1)
-        try:
-            factor = linalg.cho_factor(r, lower=True, check_finite=False)
-        except linalg.LinAlgError:
-            return
         chunks = max(1, min(self._k - 1, _SOLVE_CHUNKS))
-        self._job = {"factor": factor, "rhs": rhs, "d": d, "coef": np.empty_like(rhs), "done": 0,
+        self._job = {"r": r, "scale": idx.size / rows, "rhs": rhs, "d": d, "factor": None, "ridge": 0,
+                     "coef": np.empty((idx.size, len(self.config.ridges) * rhs.shape[1])), "done": 0,
                      "cols": -(-rhs.shape[1] // chunks), "active": self._uf[idx], "var": self._syy / n}  # fmt: skip
+        self._factor_next()  # the first candidate's factor on this tick, its columns from this tick on
 
-    def _fit_step(self) -> None:
-        """Solve the next columns of the pending fit; install the model when all are solved."""
+    def _factor_next(self) -> None:
+        """Factor the pending fit's next candidate (its ridge on the diagonal); drop the fit if it is not positive definite."""
         job = self._job
-        a, b = job["done"], min(job["done"] + job["cols"], job["rhs"].shape[1])
-        job["coef"][:, a:b] = linalg.cho_solve(job["factor"], job["rhs"][:, a:b], check_finite=False) / job["d"][:, None]
-        job["done"] = b
-        if b == job["rhs"].shape[1]:
-            self._coef, self._active, self._var_signal = job["coef"], job["active"], job["var"]  # (p, (J + 1) 6)
-            bins = self._active[1:] - 1  # the constant is always active and first (its weight is the rows')
-            self._active_bins = (self._f_start[bins], self._f_width[bins], self._f_chan[bins])
+        r = job["r"].copy()
+        r[np.diag_indices_from(r)] += self.config.ridges[job["ridge"]] * job["scale"] + 1e-10
+        try:
+            job["factor"] = linalg.cho_factor(r, lower=True, check_finite=False, overwrite_a=True)
+        except linalg.LinAlgError:
             self._job = None
 
-    def _predict_knots(self, x: np.ndarray, o: np.ndarray) -> np.ndarray:
-        """Every knot's forecast ``(J + 1, 6)`` from a full feature vector (missing entries as 0)."""
-        return self._knots_from(np.where(o, x, 0.0).take(self._active))
+    def _fit_step(self) -> None:
+        """The next piece of the pending fit: a candidate's factor, or its next columns solved; install the
+        model when every candidate's are (one piece a tick keeps each tick's cost to one factor or chunk)."""
+        job = self._job
+        if job["factor"] is None:
+            self._factor_next()
+            if self._k > 1 or self._job is None:
+                return
+        width = job["rhs"].shape[1]
+        a, b = job["done"], min(job["done"] + job["cols"], width)
+        at = job["ridge"] * width
+        job["coef"][:, at + a : at + b] = linalg.cho_solve(job["factor"], job["rhs"][:, a:b], check_finite=False) / job["d"][:, None]
+        job["done"] = b
+        if b < width:
+            return
+        job["ridge"], job["done"], job["factor"] = job["ridge"] + 1, 0, None
+        if job["ridge"] == len(self.config.ridges):
+            self._coef, self._active, self._var_signal = job["coef"], job["active"], job["var"]
+            bins = self._active[1:] - 1  # the constant is always active and first (its weight is the rows')
+            self._active_bins = (self._f_start[bins], self._f_width[bins], self._f_chan[bins])
+            self._coef_chosen = None
+            self._choose()
+            self._job = None
+
+    def _choose(self) -> None:
+        """Each knot and DoF forecasts with the candidate of the smallest error measured over the memory (the
+        lightest ridge on a tie); the chosen columns are gathered into one matrix when the choice changes."""
+        chosen = self._choice_mse.argmin(axis=0)
+        if self._coef is None or (self._coef_chosen is not None and np.array_equal(chosen, self._chosen)):
+            self._chosen = chosen
+            return
+        self._chosen = chosen
+        width = self._n_knots * _N_DOF
+        self._coef_chosen = self._coef.take(chosen.reshape(-1) * width + np.arange(width), axis=1)
+
+    def _all_knots(self, x: np.ndarray, o: np.ndarray) -> np.ndarray:
+        """Every candidate's forecast at every knot ``(R, J + 1, 6)`` from a full feature vector (missing entries as 0)."""
+        out = (np.where(o, x, 0.0).take(self._active) @ self._coef).reshape(-1, self._n_knots, _N_DOF)
+        if not self._seen[:_N_DOF].all():
+            out[:, :, ~self._seen[:_N_DOF]] = np.nan
+        return out
 
     def _knots_now(self) -> np.ndarray:
-        """:meth:`_predict_knots` at the latest tick, gathering only the active features (a bin with
-        no sample is already 0): the forecast's path."""
+        """Every knot's forecast ``(J + 1, 6)`` at the latest tick with its chosen candidate, gathering only the
+        active features (a bin with no sample is already 0): the forecast's path."""
         means, _ = self._hist.gather(self._tick, *self._active_bins)
         return self._knots_from(np.concatenate(([1.0], means)))
 
     def _knots_from(self, xa: np.ndarray) -> np.ndarray:
-        """Every knot's forecast ``(J + 1, 6)`` from the active features ``xa``; NaN for a DoF never seen."""
-        out = (xa @ self._coef).reshape(self._n_knots, _N_DOF)
+        """Every knot's forecast ``(J + 1, 6)`` from the active features ``xa`` with each one's chosen candidate;
+        NaN for a DoF never seen."""
+        out = (xa @ self._coef_chosen).reshape(self._n_knots, _N_DOF)
         if not self._seen[:_N_DOF].all():
             out[:, ~self._seen[:_N_DOF]] = np.nan
         return out
@@ -510,7 +559,8 @@ class WienerPredictor:
     def _error_var(self) -> np.ndarray:
         """Each knot's error variance against the true value ``(J + 1, 6)``: measured, less the target's noise."""
         noise = self._noise_var / self._w
-        return np.maximum(self._mse - noise, 0.1 * self._mse)
+        mse = np.take_along_axis(self._mse, self._chosen[None], axis=0)[0]
+        return np.maximum(mse - noise, 0.1 * mse)
 
     def innovation(self) -> np.ndarray:
         """The last knot-``innovation_horizon_s`` error squared over its measured variance, ``(6,)`` (NaN if none)."""

@@ -217,7 +217,7 @@ def _given(ctx: typer.Context, params: dict[str, str]) -> list[str]:
 def predict(
     ctx: typer.Context,
     scenario: ScenarioOpt = "paper-sim",
-    method: Annotated[str, typer.Option(help="specfuse, wiener, fft-kf, ar, persistence, or all.")] = "wiener",
+    method: Annotated[str, typer.Option(help="specfuse, wiener, wiener-ridges, fft-kf, ar, persistence, or all.")] = "wiener",
     horizon: Annotated[float, typer.Option(help="Horizon of the pad error e_p, s (0 < h <= 3).")] = 1.0,
     duration: DurationOpt = 300.0,
     seeds: Annotated[str, typer.Option(help="Seeds, e.g. 1-10 or 1,4,7.")] = "1",
@@ -332,7 +332,7 @@ def _prediction_table(result: dict) -> None:
 
 
 MethodOpt = Annotated[Optional[str], typer.Option(
-    help="Deck predictor of the stack: specfuse, wiener, fft-kf, ar, persistence (default: the stack's, wiener).")]
+    help="Deck predictor of the stack: specfuse, wiener, wiener-ridges, fft-kf, ar, persistence (default: the stack's, wiener).")]
 StackOpt = Annotated[Optional[Path], typer.Option("--stack", help="Stack tuning YAML (any fields of `specfuse stack show`).")]
 SystemOpt = Annotated[str, typer.Option(
     help="Landing system: specfuse (the full stack), or a baseline: fft-kf, nmpc, mpc-vio (docs/baselines.md).")]

@@ -194,6 +194,7 @@ class WienerPredictor:
         self._active = np.zeros(0, dtype=int)  # indices into the full feature vector used by _coef
         self._active_bins = (self._f_start[:0], self._f_width[:0], self._f_chan[:0])  # their bins, bar the constant
         self._mse = np.zeros((n_ridge, j1, _N_DOF))  # measured squared error against the target, per candidate and knot
+        self._mse_chosen = self._mse[0]  # the chosen candidates' (one candidate: its own)
         self._choice_mse = np.zeros((n_ridge, j1, _N_DOF))  # ... over the memory: what the candidate is chosen by
         self._choice_w = min(1.0, k * dt_s / cfg.memory_tau_s)
         self._n_err = np.zeros((j1, _N_DOF))
@@ -349,8 +350,11 @@ class WienerPredictor:
         wgt = np.where(ok, np.maximum(1.0 / np.maximum(self._n_err, 1.0), floor), 0.0)
         sq = np.where(ok, err, 0.0) ** 2
         self._mse += wgt * (sq - self._mse)
-        self._choice_mse += np.where(ok, np.maximum(1.0 / np.maximum(self._n_err, 1.0), self._choice_w), 0.0) * (sq - self._choice_mse)
-        self._choose()
+        if n_ridge > 1:
+            self._choice_mse += np.where(ok, np.maximum(1.0 / np.maximum(self._n_err, 1.0), self._choice_w), 0.0) * (sq - self._choice_mse)
+            self._choose()
+        else:
+            self._mse_chosen = self._mse[0]  # bound again each step: a copy of the predictor keeps it current
         self._watch()
         self._update_noise()
         self._xr[slot], self._or[slot], self._pr[slot] = x, o, now
@@ -497,13 +501,15 @@ class WienerPredictor:
     def _choose(self) -> None:
         """Each knot and DoF forecasts with the candidate of the smallest error measured over the memory (the
         lightest ridge on a tie); the chosen columns are gathered into one matrix when the choice changes."""
-        chosen = self._choice_mse.argmin(axis=0)
-        if self._coef is None or (self._coef_chosen is not None and np.array_equal(chosen, self._chosen)):
-            self._chosen = chosen
+        if self._mse.shape[0] == 1:  # one candidate: nothing to choose
+            self._coef_chosen = self._coef
             return
+        chosen = self._choice_mse.argmin(axis=0)
+        self._mse_chosen = np.take_along_axis(self._mse, chosen[None], axis=0)[0]
+        if self._coef is not None and (self._coef_chosen is None or not np.array_equal(chosen, self._chosen)):
+            width = self._n_knots * _N_DOF
+            self._coef_chosen = self._coef.take(chosen.reshape(-1) * width + np.arange(width), axis=1)
         self._chosen = chosen
-        width = self._n_knots * _N_DOF
-        self._coef_chosen = self._coef.take(chosen.reshape(-1) * width + np.arange(width), axis=1)
 
     def _all_knots(self, x: np.ndarray, o: np.ndarray) -> np.ndarray:
         """Every candidate's forecast at every knot ``(R, J + 1, 6)`` from a full feature vector (missing entries as 0)."""
@@ -559,7 +565,7 @@ class WienerPredictor:
     def _error_var(self) -> np.ndarray:
         """Each knot's error variance against the true value ``(J + 1, 6)``: measured, less the target's noise."""
         noise = self._noise_var / self._w
-        mse = np.take_along_axis(self._mse, self._chosen[None], axis=0)[0]
+        mse = self._mse_chosen
         return np.maximum(mse - noise, 0.1 * mse)
 
     def innovation(self) -> np.ndarray:

@@ -14,6 +14,7 @@ import pytest
 from specfuse.core.errors import InputError
 from specfuse.core.params import DeckGeometry
 from specfuse.evaluation.benchmark import log_horizons
+from specfuse.predict.methods import METHODS
 from specfuse.evaluation.scoring import TIMED_FORECASTS, Run, Scores, score_run
 
 REAL = Path(os.environ.get("SPECFUSE_REAL_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"))
@@ -104,6 +105,6 @@ def test_the_1_hz_ship_record_goes_through_every_method():
     path = REAL / "hakusan-ship" / "hakusan_1Hz.csv"
     out = json.loads(_cli("predict", "--log", str(path), "--time", "t_s", "--map", "roll=rolling,pitch=pitching",
                           "--method", "all", "--warmup", "200", "--horizon", "3", "--json").stdout)  # fmt: skip
-    assert set(out["methods"]) == {"specfuse", "wiener", "fft-kf", "ar", "persistence"}
+    assert set(out["methods"]) == set(METHODS)  # every registered method, none dropped
     for res in out["methods"].values():
         assert set(res["skill"]["10s"]) == {"roll", "pitch"}

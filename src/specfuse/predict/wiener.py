@@ -19,7 +19,7 @@ h_j)]`` (forgetting time ``memory_tau_s``, never fewer than ten rows per feature
 rows; the target is the mean of the ``bin_s`` of ticks centred on ``t + h_j`` (at 50 Hz its
 noise is a fifth of one tick's and its curvature bias under 1 mm). Every ``refit_every_s`` the
 equations are solved on the channels that carried data over the last memory (correlation form,
-ridge ``ridge * p / n`` for ``p`` features and ``n`` rows), one Cholesky factor for every knot
+ridge ``r * p / n`` (``r`` a candidate of ``ridges``) for ``p`` features and ``n`` rows), one Cholesky factor for every knot
 and DoF, spread over ticks of their own. They are solved once per candidate of ``ridges``, and
 each knot and DoF forecasts with the candidate whose own forecasts have had the smallest
 measured error: a clean, well-sampled sea takes the lightest ridge, a noisy record whose lagged
@@ -513,10 +513,7 @@ class WienerPredictor:
 
     def _all_knots(self, x: np.ndarray, o: np.ndarray) -> np.ndarray:
         """Every candidate's forecast at every knot ``(R, J + 1, 6)`` from a full feature vector (missing entries as 0)."""
-        out = (np.where(o, x, 0.0).take(self._active) @ self._coef).reshape(-1, self._n_knots, _N_DOF)
-        if not self._seen[:_N_DOF].all():
-            out[:, :, ~self._seen[:_N_DOF]] = np.nan
-        return out
+        return self._unseen_nan((np.where(o, x, 0.0).take(self._active) @ self._coef).reshape(-1, self._n_knots, _N_DOF))
 
     def _knots_now(self) -> np.ndarray:
         """Every knot's forecast ``(J + 1, 6)`` at the latest tick with its chosen candidate, gathering only the
@@ -527,10 +524,13 @@ class WienerPredictor:
     def _knots_from(self, xa: np.ndarray) -> np.ndarray:
         """Every knot's forecast ``(J + 1, 6)`` from the active features ``xa`` with each one's chosen candidate;
         NaN for a DoF never seen."""
-        out = (xa @ self._coef_chosen).reshape(self._n_knots, _N_DOF)
+        return self._unseen_nan((xa @ self._coef_chosen).reshape(self._n_knots, _N_DOF))
+
+    def _unseen_nan(self, knots: np.ndarray) -> np.ndarray:
+        """``knots`` (..., 6) with NaN in the DoFs never seen."""
         if not self._seen[:_N_DOF].all():
-            out[:, ~self._seen[:_N_DOF]] = np.nan
-        return out
+            knots[..., ~self._seen[:_N_DOF]] = np.nan
+        return knots
 
     # -- output ---------------------------------------------------------------------------
     def forecast(self, horizons_s: np.ndarray) -> SignalForecast:
